@@ -1,0 +1,24 @@
+"""Errors that reach a user as one line naming the field and the fix."""
+
+
+class ComorphError(Exception):
+    """Base class: the message is complete and shown as is, without a traceback."""
+
+
+class SpecError(ComorphError):
+    """A spec is malformed or inconsistent: names the field and how to fix it."""
+
+    def __init__(self, field: str, problem: str, fix: str = ""):
+        self.field = field
+        message = f"{field}: {problem}"
+        if fix:
+            message += f"; {fix}"
+        super().__init__(message)
+
+
+class TaskError(ComorphError):
+    """The task cannot be performed by the robot as specified (for example an unreachable target)."""
+
+
+class SpecWarning(UserWarning):
+    """A value is legal but implausible, for example a length that looks like centimetres."""

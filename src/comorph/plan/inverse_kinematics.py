@@ -1,0 +1,85 @@
+"""Initial joint positions: inverse kinematics at every frame, within joint and stroke limits."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from comorph.errors import TaskError
+from comorph.model.robot import Robot
+from comorph.plan.motion_plan import MotionPlan
+
+# Start the motion strictly inside the stroke and joint ranges, so the first edit step has room.
+LIMIT_MARGIN = 1e-4
+
+
+def target_vector(robot: Robot, plan: MotionPlan) -> np.ndarray:
+    """(frames, 3 * n_end_effectors) targets in the order of robot.end_effector_names."""
+    columns = []
+    for name in robot.end_effector_names:
+        columns.append(plan.targets[name] if name in plan.targets else None)
+    if any(c is None for c in columns):
+        missing = [n for n, c in zip(robot.end_effector_names, columns) if c is None]
+        raise TaskError(f"task.targets: no target for end effector '{missing[0]}'; add one position per frame")
+    targets = np.hstack(columns) if columns else np.zeros((plan.frames, 0))
+    return targets
+
+
+def check_fixed_rows(robot: Robot, plan: MotionPlan, design: np.ndarray) -> None:
+    """Targets along directions the robot cannot move (a planar arm's normal) must already hold."""
+    targets = target_vector(robot, plan)
+    fixed = np.setdiff1d(np.arange(targets.shape[1]), robot.movable_end_effector_rows)
+    if fixed.size == 0:
+        return
+    reached = robot.end_effector_positions(np.zeros(robot.nq), design).full().ravel()[fixed]
+    for row in fixed:
+        miss = np.abs(targets[:, row] - reached[list(fixed).index(row)])
+        if miss.max() > 1e-9:
+            name = robot.end_effector_names[row // 3]
+            axis = "xyz"[row % 3]
+            value = reached[list(fixed).index(row)]
+            raise TaskError(f"task.targets.{name}: the robot cannot move this point along {axis}; set every {axis} to {value:.6g}")
+
+
+def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np.ndarray:
+    """Joint positions (frames, nq) reaching every target, each frame closest to the previous one."""
+    q = ca.SX.sym("q", robot.nq)
+    target = ca.SX.sym("target", 3 * len(robot.end_effector_names))
+    reference = ca.SX.sym("reference", robot.nq)
+    p = ca.SX.sym("p", robot.np)
+    rows = robot.movable_end_effector_rows
+    tracking = (robot.end_effector_positions(q, p) - target)[rows.tolist()]
+    lengths = robot.actuator_lengths(q, p)
+    nlp = {"x": q, "p": ca.vertcat(target, reference, p), "f": ca.sumsqr(q - reference), "g": ca.vertcat(tracking, lengths)}
+    options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 300}
+    solver = ca.nlpsol("inverse_kinematics", "ipopt", nlp, options)
+    linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
+    lower_g = np.concatenate([np.zeros(tracking.numel()), [a.length_lower + LIMIT_MARGIN for a in linear]])
+    upper_g = np.concatenate([np.zeros(tracking.numel()), [a.length_upper - LIMIT_MARGIN for a in linear]])
+    check_fixed_rows(robot, plan, design)
+    targets = target_vector(robot, plan)
+    seed = np.zeros(robot.nq) if plan.initial_pose is None else np.asarray(plan.initial_pose, dtype=float)
+    solution = np.empty((plan.frames, robot.nq))
+    previous = seed
+    for i in range(plan.frames):
+        result = solver(
+            x0=previous,
+            p=np.concatenate([targets[i], previous, design]),
+            lbx=robot.joint_lower + LIMIT_MARGIN,
+            ubx=robot.joint_upper - LIMIT_MARGIN,
+            lbg=lower_g,
+            ubg=upper_g,
+        )
+        q_i = result["x"].full().ravel()
+        error = np.abs(robot.end_effector_positions(q_i, design).full().ravel() - targets[i]).max(initial=0.0)
+        lengths_i = robot.actuator_lengths(q_i, design).full().ravel()
+        inside = np.all(q_i >= robot.joint_lower) and np.all(q_i <= robot.joint_upper)
+        inside = inside and np.all(lengths_i >= lower_g[len(rows):] - 1e-9) and np.all(lengths_i <= upper_g[len(rows):] + 1e-9)
+        if not inside or error > 1e-8:
+            raise TaskError(
+                f"task.targets: frame {i} is unreachable within the joint and stroke limits "
+                f"(closest miss {error:.3g} m); move the target closer or change the design"
+            )
+        solution[i] = q_i
+        previous = q_i
+    return solution

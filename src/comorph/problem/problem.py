@@ -1,0 +1,109 @@
+"""The co-design problem: variables, equality residuals and inequalities, with sparse Jacobians."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from comorph.model.robot import Robot
+from comorph.plan.inverse_kinematics import inverse_kinematics
+from comorph.plan.motion_plan import MotionPlan
+from comorph.problem.inequalities import ActuatorStroke, DesignBounds, JointLimits
+from comorph.problem.layout import VariableLayout
+from comorph.problem.residuals import EndEffectorTracking, EquationOfMotion
+from comorph.problem.sets import ConstraintSet
+
+
+@dataclass(frozen=True)
+class StackedSets:
+    """Several constraint sets stacked row-wise, with one global Jacobian pattern."""
+
+    sets: tuple[ConstraintSet, ...]
+    size: int
+
+    @property
+    def rows(self) -> int:
+        return sum(s.rows for s in self.sets)
+
+    @property
+    def offsets(self) -> dict[str, slice]:
+        out, start = {}, 0
+        for s in self.sets:
+            out[s.name] = slice(start, start + s.rows)
+            start += s.rows
+        return out
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([s.calc(x) for s in self.sets]) if self.sets else np.zeros(0)
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
+        values, rows, cols, entries, start = [], [], [], [], 0
+        for s in self.sets:
+            value, entry = s.calc_diff(x)
+            values.append(value)
+            rows.append(s.pattern[0] + start)
+            cols.append(s.pattern[1])
+            entries.append(entry)
+            start += s.rows
+        if not self.sets:
+            return np.zeros(0), sp.csc_matrix((0, self.size))
+        jacobian = sp.csc_matrix((np.concatenate(entries), (np.concatenate(rows), np.concatenate(cols))), shape=(start, self.size))
+        return np.concatenate(values), jacobian
+
+
+class CoDesignProblem:
+    """Design and motion of one robot performing one plan (paper section 4.2).
+
+    Immutable: solvers read it and return new points x; nothing here changes after set-up.
+    """
+
+    def __init__(self, robot: Robot, plan: MotionPlan):
+        self.robot = robot
+        self.plan = plan
+        self.layout = VariableLayout(robot.np, plan.frames, robot.nq, robot.na)
+        self.equation_of_motion = EquationOfMotion(robot, plan, self.layout)
+        self.tracking = EndEffectorTracking(robot, plan, self.layout)
+        self.stroke = ActuatorStroke(robot, plan, self.layout)
+        self.equalities = StackedSets((self.equation_of_motion, self.tracking), self.layout.size)
+        self.inequalities = StackedSets((JointLimits(robot, self.layout), self.stroke, DesignBounds(robot, self.layout)), self.layout.size)
+
+    # ---- evaluation -------------------------------------------------------------------
+
+    def constraint_error(self, x: np.ndarray) -> float:
+        """E = sum of squared equality residuals (paper eq. 24, with w = |r|^2)."""
+        return float(np.sum(self.equalities.calc(x) ** 2))
+
+    def inequality_violation(self, x: np.ndarray) -> float:
+        """Largest violation of any inequality (0 when all hold)."""
+        g = self.inequalities.calc(x)
+        return float(max(0.0, -g.min(initial=0.0)))
+
+    def peak_actuator_force(self, x: np.ndarray) -> tuple[float, int, int]:
+        """(peak |tau|, frame, actuator) over the whole motion."""
+        tau = np.abs(self.layout.tau(x))
+        frame, actuator = np.unravel_index(np.argmax(tau), tau.shape)
+        return float(tau[frame, actuator]), int(frame), int(actuator)
+
+    def peak_per_actuator(self, x: np.ndarray) -> dict[str, float]:
+        tau = np.abs(self.layout.tau(x))
+        return {name: float(tau[:, k].max()) for k, name in enumerate(self.robot.actuator_names)}
+
+    def design_dict(self, x: np.ndarray) -> dict[str, float]:
+        return {name: float(v) for name, v in zip(self.robot.parameter_names, self.layout.design(x))}
+
+    # ---- the starting point ---------------------------------------------------------------
+
+    def initial_guess(self) -> np.ndarray:
+        """x0: the spec's design, joint positions by IK at every frame, forces by least squares."""
+        design = self.robot.design_values
+        q = inverse_kinematics(self.robot, self.plan, design)
+        x = self.layout.pack(design, q, np.zeros((self.plan.frames, self.robot.na)))
+        return self.with_forces(x)
+
+    def with_forces(self, x: np.ndarray) -> np.ndarray:
+        """x with its actuator forces re-solved from the equation of motion (paper eq. 28)."""
+        x = x.copy()
+        x[self.layout.tau_index] = self.equation_of_motion.least_squares_forces(x)
+        return x

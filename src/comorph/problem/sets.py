@@ -1,0 +1,47 @@
+"""Base class of equality residual sets and inequality sets.
+
+A set knows its rows and the fixed sparsity pattern of its Jacobian over the whole x
+(`pattern`: row and column arrays); `calc` gives its values and `calc_diff` its values plus
+the Jacobian entries in pattern order. The problem stacks sets by offsetting rows, so
+reordering variables never breaks derivatives (as ifopt's constraint sets).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import scipy.sparse as sp
+
+
+class ConstraintSet(ABC):
+    name: str
+    rows: int
+    pattern: tuple[np.ndarray, np.ndarray]
+
+    @abstractmethod
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        """Values: residuals r (want 0) or inequality margins g (want >= 0)."""
+
+    @abstractmethod
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(values, Jacobian entries in the order of `pattern`)."""
+
+    def jacobian(self, x: np.ndarray, size: int) -> sp.csr_matrix:
+        _, entries = self.calc_diff(x)
+        rows, cols = self.pattern
+        return sp.csr_matrix((entries, (rows, cols)), shape=(self.rows, size))
+
+
+def block_pattern(row_index: np.ndarray, col_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dense-block pattern: row_index (..., m) x col_index (..., n) -> flat (rows, cols) of (..., m, n)."""
+    rows = np.broadcast_to(row_index[..., :, None], row_index.shape + (col_index.shape[-1],))
+    cols = np.broadcast_to(col_index[..., None, :], row_index.shape[:-1] + (row_index.shape[-1], col_index.shape[-1]))
+    return rows.ravel(), cols.ravel()
+
+
+def frame_blocks(output, frames: int) -> np.ndarray:
+    """A mapped CasADi output (m, frames * n) as an array (frames, m, n)."""
+    dense = output.full()
+    m = dense.shape[0]
+    return dense.reshape(m, frames, -1).transpose(1, 0, 2)

@@ -1,0 +1,147 @@
+"""One edit step on the constraint manifold (paper eqs. 20-21), solved as a sparse QP.
+
+Pin variables y and ask for a change dy; the rest dz follows from the linearised residuals
+and inequalities:  min dz' S dz  s.t.  A1z dz = -r - A1y dy,  A2z dz >= -g - A2y dy + margin.
+The -r term (zero on the manifold) also pulls back any drift. When dy is out of reach, an
+LP finds the largest reachable fraction t of dy and the step says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+import qpsolvers
+import scipy.optimize
+import scipy.sparse as sp
+
+from comorph.problem.problem import CoDesignProblem
+
+# Keep linearised inequalities this far inside their bounds (m or rad), so that the
+# retraction's second-order drift does not cross them.
+INEQUALITY_MARGIN = 1e-4
+
+
+@dataclass(frozen=True)
+class StepWeights:
+    """Diagonal of S (paper section 4.4): a large weight makes a variable reluctant to change."""
+
+    actuator_force: float = 0.01
+    joint_position: float = 1.0
+    design: float = 1.0
+
+
+class QPSolver(Enum):
+    PROXQP = "proxqp"
+    CLARABEL = "clarabel"
+    OSQP = "osqp"
+
+
+@dataclass(frozen=True)
+class EditRequest:
+    """Pinned variables (indices into x) and the change asked of each."""
+
+    pinned: np.ndarray
+    delta: np.ndarray
+    description: str = ""
+
+
+@dataclass
+class EditStep:
+    dx: np.ndarray | None
+    fraction: float  # share of the requested change this step makes (1 = all of it)
+    reachable: bool  # False when no change at all can be made
+    message: str
+    timings: dict = field(default_factory=dict)
+
+
+def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
+    w = np.empty(problem.layout.size)
+    w[problem.layout.design_index] = weights.design
+    w[problem.layout.q_index.ravel()] = weights.joint_position
+    w[problem.layout.tau_index.ravel()] = weights.actuator_force
+    return w
+
+
+@dataclass
+class Linearization:
+    """r, A1, g, A2 at a point: computed once per iteration and reused by every solve there."""
+
+    r: np.ndarray
+    A1: sp.csc_matrix
+    g: np.ndarray
+    A2: sp.csc_matrix
+
+    @classmethod
+    def at(cls, problem: CoDesignProblem, x: np.ndarray) -> "Linearization":
+        r, A1 = problem.equalities.calc_diff(x)
+        g, A2 = problem.inequalities.calc_diff(x)
+        return cls(r, A1, g, A2)
+
+
+def solve_edit_step(
+    problem: CoDesignProblem,
+    lin: Linearization,
+    request: EditRequest,
+    weights: StepWeights = StepWeights(),
+    solver: QPSolver = QPSolver.PROXQP,
+) -> EditStep:
+    n = problem.layout.size
+    pinned = np.asarray(request.pinned, dtype=int)
+    delta = np.asarray(request.delta, dtype=float)
+    free = np.setdiff1d(np.arange(n), pinned)
+    A1z, A1y = lin.A1[:, free], lin.A1[:, pinned]
+    A2z, A2y = lin.A2[:, free], lin.A2[:, pinned]
+    margin = INEQUALITY_MARGIN
+    # Equalities A1z dz = b_eq - A1y dy*t ; inequalities -A2z dz <= h_in + A2y dy*t.
+    b_eq, h_in = -lin.r, lin.g - margin
+    eq_y, in_y = A1y @ delta, A2y @ delta
+
+    # Solve in scaled variables u = sqrt(S) dz, so the objective is |u|^2: with forces in N and
+    # lengths in m the unscaled problem is badly conditioned and ProxQP reports it infeasible.
+    scale = sp.diags(1.0 / np.sqrt(weight_vector(problem, weights)[free]), format="csc")
+    A_eq, G_in = sp.csc_matrix(A1z @ scale), sp.csc_matrix(-A2z @ scale)
+    P = sp.identity(len(free), format="csc") * 2.0
+
+    def qp(t: float) -> np.ndarray | None:
+        problem_qp = qpsolvers.Problem(P, np.zeros(len(free)), G_in, h_in + in_y * t, A_eq, b_eq - eq_y * t)
+        options = {"eps_abs": 1e-10, "eps_rel": 0.0} if solver is QPSolver.PROXQP else {}
+        solution = qpsolvers.solve_problem(problem_qp, solver=solver.value, **options)
+        if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
+            return None
+        dz = scale @ solution.x
+        # Accept only a solution that really satisfies the linearised constraints.
+        if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > 1e-7:
+            return None
+        if (-A2z @ dz - (h_in + in_y * t)).max(initial=0.0) > 1e-7:
+            return None
+        dx = np.zeros(n)
+        dx[free] = dz
+        dx[pinned] = delta * t
+        return dx
+
+    dx = qp(1.0)
+    if dx is not None:
+        return EditStep(dx, 1.0, True, "full step")
+    fraction = largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in)
+    if fraction <= 0.0:
+        return EditStep(None, 0.0, False, "the requested change is not reachable from here (linearised constraints block it)")
+    # Back off slightly from the LP's vertex so the QP is strictly feasible.
+    fraction *= 0.99
+    dx = qp(fraction)
+    if dx is None:
+        return EditStep(None, 0.0, False, "the QP failed even for the largest reachable fraction")
+    return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
+
+
+def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float:
+    """max t in [0, 1] s.t. A1z dz + eq_y t = b_eq and -A2z dz - in_y t <= h_in (an LP)."""
+    nz = A1z.shape[1]
+    cost = np.zeros(nz + 1)
+    cost[-1] = -1.0
+    A_eq = sp.hstack([A1z, sp.csc_matrix(eq_y.reshape(-1, 1))], format="csc")
+    A_ub = sp.hstack([-A2z, sp.csc_matrix(-in_y.reshape(-1, 1))], format="csc")
+    bounds = [(None, None)] * nz + [(0.0, 1.0)]
+    result = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=h_in, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    return float(result.x[-1]) if result.status == 0 else 0.0

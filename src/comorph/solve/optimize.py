@@ -1,0 +1,139 @@
+"""Algorithm 1 of the paper: repeated edit steps, each retracted and checked, until a stop rule."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Callable
+
+import numpy as np
+
+from comorph.errors import ComorphError
+from comorph.problem.problem import CoDesignProblem
+from comorph.solve.edit_step import EditRequest, Linearization, QPSolver, StepWeights, solve_edit_step
+from comorph.solve.retraction import retract
+from comorph.solve.strategies import EditMode, make_strategy
+
+
+class StopReason(str, Enum):
+    ITERATION_LIMIT = "iteration limit reached"
+    ERROR_THRESHOLD = "constraint error above threshold after retraction (paper's stop rule)"
+    UNREACHABLE = "requested change not reachable: constraints block it"
+    STALLED = "steps fell below the minimum fraction of the requested change"
+
+
+@dataclass(frozen=True)
+class OptimizeOptions:
+    mode: EditMode = EditMode.FORCE
+    iterations: int = 1000
+    parameter: str | None = None  # PARAMETER mode: which design parameter
+    delta: float | None = None  # PARAMETER mode: change per iteration (SI units)
+    rate: float = 0.01  # FORCE and MOTION modes: share of the peak force removed per iteration
+    error_threshold: float = 1e-6  # E above this after retraction rejects a step (paper: 1e-6)
+    inequality_tolerance: float = 1e-9  # m or rad; an accepted point violates no inequality by more
+    min_fraction: float = 1.0 / 64  # smaller shares of the requested change count as stalled
+    weights: StepWeights = StepWeights()
+    solver: QPSolver = QPSolver.PROXQP
+
+
+@dataclass
+class IterationRecord:
+    iteration: int
+    request: str
+    fraction: float  # share of the requested change that was made
+    status: str  # "full" or "partial"
+    message: str
+    peak_actuator_force: float
+    peak_actuator: str
+    peak_frame: int
+    constraint_error: float
+    inequality_violation: float
+    design: dict[str, float]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class OptimizeResult:
+    x_initial: np.ndarray
+    x: np.ndarray  # the last accepted point
+    history: list[IterationRecord]
+    stop_reason: StopReason
+    message: str
+
+
+def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, request: str = "", fraction: float = 1.0, message: str = "", timings=None) -> IterationRecord:
+    peak, frame, actuator = problem.peak_actuator_force(x)
+    return IterationRecord(
+        iteration=iteration,
+        request=request,
+        fraction=fraction,
+        status="full" if fraction >= 1.0 else "partial",
+        message=message,
+        peak_actuator_force=peak,
+        peak_actuator=problem.robot.actuator_names[actuator],
+        peak_frame=frame,
+        constraint_error=problem.constraint_error(x),
+        inequality_violation=problem.inequality_violation(x),
+        design=problem.design_dict(x),
+        timings=timings or {},
+    )
+
+
+def _scaled(request: EditRequest, scale: float) -> EditRequest:
+    return EditRequest(request.pinned, request.delta * scale, request.description)
+
+
+def optimize(
+    problem: CoDesignProblem,
+    x0: np.ndarray,
+    options: OptimizeOptions = OptimizeOptions(),
+    on_iteration: Callable[[IterationRecord, np.ndarray], None] | None = None,
+) -> OptimizeResult:
+    """Run edit steps from x0; every accepted point is retracted and re-checked before it counts."""
+    strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate)
+    start = point_record(problem, x0, 0)
+    if start.constraint_error > options.error_threshold or start.inequality_violation > options.inequality_tolerance:
+        raise ComorphError(
+            f"the starting point violates the constraints (E = {start.constraint_error:.3g}, "
+            f"worst inequality {start.inequality_violation:.3g}); re-create it from the spec"
+        )
+    x = x0.copy()
+    history: list[IterationRecord] = []
+    for iteration in range(1, options.iterations + 1):
+        request = strategy.request(problem, x)
+        t0 = time.perf_counter()
+        lin = Linearization.at(problem, x)
+        timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
+        scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
+        message = ""
+        while scale >= options.min_fraction:
+            t0 = time.perf_counter()
+            step = solve_edit_step(problem, lin, _scaled(request, scale), options.weights, options.solver)
+            timings["qp"] += time.perf_counter() - t0
+            if not step.reachable:
+                failure, message = StopReason.UNREACHABLE, step.message
+                break
+            t0 = time.perf_counter()
+            candidate = retract(problem, x + step.dx)
+            error = problem.constraint_error(candidate)
+            violation = problem.inequality_violation(candidate)
+            timings["retraction"] += time.perf_counter() - t0
+            if error <= options.error_threshold and violation <= options.inequality_tolerance:
+                accepted = (candidate, scale * step.fraction, step.message)
+                break
+            failure = StopReason.ERROR_THRESHOLD
+            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request"
+            scale /= 2.0
+        if accepted is None:
+            return OptimizeResult(x0, x, history, failure, message)
+        x, fraction, step_message = accepted
+        if scale < 1.0:
+            step_message = f"retraction failed for larger steps; took {fraction:.1%} of the requested change"
+        record = point_record(problem, x, iteration, request.description, fraction, step_message, timings)
+        history.append(record)
+        if on_iteration is not None:
+            on_iteration(record, x)
+        if fraction < options.min_fraction:
+            return OptimizeResult(x0, x, history, StopReason.STALLED, step_message)
+    return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")

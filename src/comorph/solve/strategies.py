@@ -1,0 +1,61 @@
+"""Strategies choose which variables to pin and how to change them each iteration (Algorithm 1, line 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from comorph.errors import ComorphError
+from comorph.problem.problem import CoDesignProblem
+from comorph.solve.edit_step import EditRequest
+
+
+class EditMode(str, Enum):
+    FORCE = "force"  # lower the peak actuator force, design and motion free
+    MOTION = "motion"  # lower the peak actuator force, design pinned
+    PARAMETER = "param"  # change one design parameter by a fixed amount
+
+
+@dataclass(frozen=True)
+class ForceDriven:
+    """Pin the peak actuator force over the whole motion and ask for `rate` less of it."""
+
+    rate: float = 0.01
+    pin_design: bool = False
+
+    def request(self, problem: CoDesignProblem, x: np.ndarray) -> EditRequest:
+        peak, frame, actuator = problem.peak_actuator_force(x)
+        index = problem.layout.tau_index[frame, actuator]
+        pinned, delta = [index], [-self.rate * x[index]]
+        if self.pin_design:
+            pinned += list(problem.layout.design_index)
+            delta += [0.0] * problem.layout.n_design
+        name = problem.robot.actuator_names[actuator]
+        return EditRequest(np.array(pinned), np.array(delta), f"{name} at frame {frame}: {peak:.4g} N by -{self.rate:.0%}")
+
+
+@dataclass(frozen=True)
+class ParameterDriven:
+    """Change one named design parameter by `delta` (SI units) each iteration."""
+
+    parameter: str
+    delta: float
+
+    def request(self, problem: CoDesignProblem, x: np.ndarray) -> EditRequest:
+        index = problem.robot.parameter_names.index(self.parameter)
+        return EditRequest(np.array([index]), np.array([self.delta]), f"{self.parameter} by {self.delta:+.4g}")
+
+
+def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | None = None, delta: float | None = None, rate: float = 0.01):
+    if mode is EditMode.PARAMETER:
+        names = problem.robot.parameter_names
+        if parameter is None or delta is None:
+            raise ComorphError("--mode param needs --param NAME and --delta VALUE (SI units, e.g. --delta 0.001 for +1 mm)")
+        if parameter not in names:
+            raise ComorphError(f"--param: unknown design parameter '{parameter}'; use one of {names}")
+        return ParameterDriven(parameter, delta)
+    if not 0.0 < rate < 1.0:
+        raise ComorphError(f"--rate: {rate} is not a fraction in (0, 1); use e.g. 0.01 for -1 % per step")
+    return ForceDriven(rate=rate, pin_design=mode is EditMode.MOTION)

@@ -1,0 +1,282 @@
+"""The YAML spec of a robot and its task, validated with pydantic.
+
+A scalar field of the robot may be a number or the name of a design parameter; using the
+same name in several places ties them (one shared parameter). All values are SI (m, kg, s);
+angles are in degrees only where the field name says so (`lower_deg`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from comorph.errors import SpecError, SpecWarning
+
+Scalar = Union[float, str]
+Vector3 = tuple[float, float, float]
+ScalarVector3 = tuple[Scalar, Scalar, Scalar]
+
+# Magnitudes above these are legal but almost always a unit mistake (cm or mm for m).
+PLAUSIBLE_LENGTH_M = 3.0
+PLAUSIBLE_DENSITY = 25000.0  # kg/m^3, denser than any metal used in robots
+PLAUSIBLE_MASS_KG = 1000.0
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ParameterSpec(_Strict):
+    value: float
+    lower: float
+    upper: float
+
+
+class PointSpec(_Strict):
+    """A point fixed on a link: `offset` from the link's start (its joint) or its end."""
+
+    link: str
+    anchor: Literal["start", "end"] = "start"
+    offset: ScalarVector3 = (0.0, 0.0, 0.0)
+
+
+class JointSpec(_Strict):
+    name: str
+    type: Literal["revolute"] = "revolute"
+    axis: Vector3
+    anchor: Literal["start", "end"] = "end"  # where on the parent link the joint sits
+    offset: ScalarVector3 = (0.0, 0.0, 0.0)
+    lower_deg: float = -180.0
+    upper_deg: float = 180.0
+
+
+class LinkSpec(_Strict):
+    """A box-shaped link along its local x axis, from its joint (x = 0) to x = length."""
+
+    name: str
+    parent: str
+    joint: JointSpec
+    length: Scalar
+    width: float  # along local y
+    height: float  # along local z
+    density: float
+
+
+class BaseSpec(_Strict):
+    name: str = "base"
+    type: Literal["fixed"] = "fixed"
+
+
+class PayloadSpec(_Strict):
+    """A point mass rigidly held on a link (for example an object in the gripper)."""
+
+    name: str
+    link: str
+    anchor: Literal["start", "end"] = "end"
+    offset: ScalarVector3 = (0.0, 0.0, 0.0)
+    mass: float
+
+
+class EndEffectorSpec(_Strict):
+    name: str
+    link: str
+    anchor: Literal["start", "end"] = "end"
+    offset: ScalarVector3 = (0.0, 0.0, 0.0)
+
+
+class RotaryActuatorSpec(_Strict):
+    type: Literal["rotary"]
+    name: str
+    joint: str
+
+
+class LinearActuatorSpec(_Strict):
+    """A massless linear actuator between two attachment points; length in [body, body + stroke]."""
+
+    type: Literal["linear"]
+    name: str
+    body_length: float
+    stroke: float
+    attach_from: PointSpec
+    attach_to: PointSpec
+
+
+ActuatorSpec = Annotated[Union[RotaryActuatorSpec, LinearActuatorSpec], Field(discriminator="type")]
+
+
+class TaskSpec(_Strict):
+    frames: int = Field(ge=3)
+    duration: float
+    targets: dict[str, list[Vector3]]  # end-effector name -> one world position per frame
+    initial_pose_deg: list[float] | None = None  # IK seed at the first frame, one angle per joint
+
+
+class Spec(_Strict):
+    name: str
+    gravity: Vector3 = (0.0, 0.0, -9.81)
+    base: BaseSpec = BaseSpec()
+    parameters: dict[str, ParameterSpec] = {}
+    links: list[LinkSpec]
+    payloads: list[PayloadSpec] = []
+    end_effectors: list[EndEffectorSpec] = []
+    actuators: list[ActuatorSpec]
+    task: TaskSpec
+
+
+def _format_location(loc: tuple) -> str:
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def parse_spec(data: dict, source: str = "spec") -> Spec:
+    """Validate a spec dictionary: pydantic for the shape, then the cross-references."""
+    if not isinstance(data, dict):
+        raise SpecError(source, "is not a mapping of fields", "write the spec as YAML key: value pairs")
+    try:
+        spec = Spec.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        # Union members report their own name in loc; drop those to name the field the user wrote.
+        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear"))
+        field = _format_location(loc) or source
+        kind = first["type"]
+        if kind == "missing":
+            raise SpecError(field, "is missing", "add this field to the spec") from None
+        if kind == "extra_forbidden":
+            raise SpecError(field, "is not a known field", "remove it or check its spelling") from None
+        raise SpecError(field, first["msg"].lower(), "fix its value") from None
+    check_spec(spec)
+    return spec
+
+
+def load_spec(path: str | Path) -> Spec:
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(str(path), "no such spec file", "give the path of a YAML spec")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise SpecError(str(path), f"is not valid YAML{where}", "fix the YAML syntax") from None
+    return parse_spec(data, source=str(path))
+
+
+def check_spec(spec: Spec) -> None:
+    """Cross-field checks that pydantic cannot express; raises SpecError, warns on magnitudes."""
+    for name, p in spec.parameters.items():
+        where = f"parameters.{name}"
+        if p.lower > p.upper:
+            raise SpecError(where, f"lower {p.lower} is above upper {p.upper}", "swap or fix the bounds")
+        if not p.lower <= p.value <= p.upper:
+            raise SpecError(where, f"value {p.value} is outside [{p.lower}, {p.upper}]", "move the value inside its bounds")
+
+    def scalar(value: Scalar, where: str, positive: bool = False) -> float:
+        if isinstance(value, str):
+            if value not in spec.parameters:
+                raise SpecError(where, f"names an unknown design parameter '{value}'", "declare it under parameters or give a number")
+            number = spec.parameters[value].value
+            if positive and spec.parameters[value].lower <= 0:
+                raise SpecError(f"parameters.{value}", "lower bound must be positive for a length", "set lower > 0")
+        else:
+            number = value
+        if positive and number <= 0:
+            raise SpecError(where, f"must be positive (got {number})", "give a length in metres above zero")
+        if abs(number) > PLAUSIBLE_LENGTH_M:
+            warnings.warn(f"{where} = {number} m looks too large: lengths are in metres (was it meant in cm?)", SpecWarning, stacklevel=3)
+        return number
+
+    link_names = [spec.base.name]
+    joint_names = []
+    for i, link in enumerate(spec.links):
+        where = f"links[{i}]"
+        if link.name in link_names:
+            raise SpecError(f"{where}.name", f"link '{link.name}' is defined twice", "give each link a unique name")
+        if link.parent not in link_names:
+            raise SpecError(f"{where}.parent", f"unknown link '{link.parent}'", f"use one of {link_names} (parents come before children)")
+        if link.joint.name in joint_names:
+            raise SpecError(f"{where}.joint.name", f"joint '{link.joint.name}' is defined twice", "give each joint a unique name")
+        scalar(link.length, f"{where}.length", positive=True)
+        for field in ("width", "height", "density"):
+            if getattr(link, field) <= 0:
+                raise SpecError(f"{where}.{field}", f"must be positive (got {getattr(link, field)})", "give a positive SI value")
+        for field in ("width", "height"):
+            scalar(getattr(link, field), f"{where}.{field}")
+        if link.density > PLAUSIBLE_DENSITY:
+            warnings.warn(f"{where}.density = {link.density} kg/m^3 is implausibly high: density is in kg/m^3", SpecWarning, stacklevel=2)
+        if sum(a * a for a in link.joint.axis) < 1e-12:
+            raise SpecError(f"{where}.joint.axis", "is the zero vector", "give a direction such as [0, 1, 0]")
+        if link.joint.lower_deg >= link.joint.upper_deg:
+            raise SpecError(f"{where}.joint", "lower_deg is not below upper_deg", "fix the joint limits")
+        for k, value in enumerate(link.joint.offset):
+            scalar(value, f"{where}.joint.offset[{k}]")
+        link_names.append(link.name)
+        joint_names.append(link.joint.name)
+
+    def point(p: PointSpec | PayloadSpec | EndEffectorSpec, where: str) -> None:
+        if p.link not in link_names:
+            raise SpecError(f"{where}.link", f"unknown link '{p.link}'", f"use one of {link_names}")
+        if p.link == spec.base.name and p.anchor == "end":
+            raise SpecError(f"{where}.anchor", "the base has no end", "use anchor: start on the base")
+        for k, value in enumerate(p.offset):
+            scalar(value, f"{where}.offset[{k}]")
+
+    for i, payload in enumerate(spec.payloads):
+        point(payload, f"payloads[{i}]")
+        if payload.mass <= 0:
+            raise SpecError(f"payloads[{i}].mass", f"must be positive (got {payload.mass})", "give the mass in kg")
+        if payload.mass > PLAUSIBLE_MASS_KG:
+            warnings.warn(f"payloads[{i}].mass = {payload.mass} kg looks too large: masses are in kg", SpecWarning, stacklevel=2)
+
+    ee_names = []
+    for i, ee in enumerate(spec.end_effectors):
+        point(ee, f"end_effectors[{i}]")
+        ee_names.append(ee.name)
+
+    actuated = set()
+    names = set()
+    for i, act in enumerate(spec.actuators):
+        where = f"actuators[{i}]"
+        if act.name in names:
+            raise SpecError(f"{where}.name", f"actuator '{act.name}' is defined twice", "give each actuator a unique name")
+        names.add(act.name)
+        if isinstance(act, RotaryActuatorSpec):
+            if act.joint not in joint_names:
+                raise SpecError(f"{where}.joint", f"unknown joint '{act.joint}'", f"use one of {joint_names}")
+            actuated.add(act.joint)
+        else:
+            for field in ("body_length", "stroke"):
+                scalar(getattr(act, field), f"{where}.{field}", positive=True)
+            point(act.attach_from, f"{where}.attach_from")
+            point(act.attach_to, f"{where}.attach_to")
+            if act.attach_from.link == act.attach_to.link:
+                raise SpecError(f"{where}.attach_to.link", "is the same link as attach_from", "attach the two ends to different links")
+    if not spec.actuators:
+        raise SpecError("actuators", "is empty", "add at least one actuator")
+
+    task = spec.task
+    if task.duration <= 0:
+        raise SpecError("task.duration", f"must be positive (got {task.duration})", "give the duration in seconds")
+    for name, rows in task.targets.items():
+        if name not in ee_names:
+            raise SpecError(f"task.targets.{name}", "names an unknown end effector", f"use one of {ee_names}")
+        if len(rows) != task.frames:
+            raise SpecError(f"task.targets.{name}", f"has {len(rows)} positions for {task.frames} frames", "give one position per frame")
+        for k, row in enumerate(rows):
+            for value in row:
+                if abs(value) > PLAUSIBLE_LENGTH_M:
+                    warnings.warn(f"task.targets.{name}[{k}] = {list(row)} m looks too large: positions are in metres", SpecWarning, stacklevel=2)
+                    break
+    if task.initial_pose_deg is not None and len(task.initial_pose_deg) != len(spec.links):
+        raise SpecError("task.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
+
+
+def spec_to_dict(spec: Spec) -> dict:
+    """Plain data that `parse_spec` accepts again (used to write design.yaml)."""
+    return spec.model_dump(mode="json")
