@@ -148,6 +148,9 @@ def parse_spec(data: dict, source: str = "spec") -> Spec:
         kind = first["type"]
         if kind == "missing":
             raise SpecError(field, "is missing", "add this field to the spec") from None
+        if kind == "union_tag_invalid":
+            tag = first["ctx"]
+            raise SpecError(f"{field}.{tag['discriminator'].strip(chr(39))}", f"'{tag['tag']}' is not one of {tag['expected_tags']}", "use one of those") from None
         if kind == "extra_forbidden":
             raise SpecError(field, "is not a known field", "remove it or check its spelling") from None
         raise SpecError(field, first["msg"].lower(), "fix its value") from None

@@ -126,7 +126,7 @@ def optimize(
             message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request"
             scale /= 2.0
         if accepted is None:
-            return OptimizeResult(x0, x, history, failure, message)
+            return OptimizeResult(x0, x, history, failure, f"{request.description}: {message}")
         x, fraction, step_message = accepted
         if scale < 1.0:
             step_message = f"retraction failed for larger steps; took {fraction:.1%} of the requested change"
@@ -135,5 +135,5 @@ def optimize(
         if on_iteration is not None:
             on_iteration(record, x)
         if fraction < options.min_fraction:
-            return OptimizeResult(x0, x, history, StopReason.STALLED, step_message)
+            return OptimizeResult(x0, x, history, StopReason.STALLED, f"{request.description}: {step_message}")
     return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")

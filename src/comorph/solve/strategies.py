@@ -45,7 +45,12 @@ class ParameterDriven:
 
     def request(self, problem: CoDesignProblem, x: np.ndarray) -> EditRequest:
         index = problem.robot.parameter_names.index(self.parameter)
-        return EditRequest(np.array([index]), np.array([self.delta]), f"{self.parameter} by {self.delta:+.4g}")
+        bound = problem.robot.design_upper[index] if self.delta > 0 else problem.robot.design_lower[index]
+        room = abs(bound - x[index])
+        description = f"{self.parameter} by {self.delta:+.4g}"
+        if room < abs(self.delta):
+            description += f" (its {'upper' if self.delta > 0 else 'lower'} bound {bound:g} is {room:.3g} away)"
+        return EditRequest(np.array([index]), np.array([self.delta]), description)
 
 
 def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | None = None, delta: float | None = None, rate: float = 0.01):

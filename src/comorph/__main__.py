@@ -1,0 +1,3 @@
+from comorph.cli import app
+
+app(prog_name="comorph")

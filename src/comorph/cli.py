@@ -1,0 +1,102 @@
+"""The command line: `comorph optimize` and `comorph show`, thin over the Python API."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from comorph import problem_from_spec
+from comorph.errors import ComorphError, SpecWarning
+from comorph.examples import bundled_spec
+from comorph.results.record import RunRecorder, load_run
+from comorph.results.table import comparison_table
+from comorph.solve import EditMode, OptimizeOptions, optimize
+from comorph.spec import load_spec
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, help=__doc__)
+console = Console()
+errors = Console(stderr=True)
+
+
+def _fail(message: str) -> None:
+    errors.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    prefix = "warning" if issubclass(category, SpecWarning) else category.__name__
+    errors.print(f"[yellow]{prefix}:[/] {message}", highlight=False, soft_wrap=True)
+
+
+@app.command("optimize")
+def optimize_command(
+    spec_path: Optional[Path] = typer.Argument(None, metavar="SPEC", help="Robot and task spec (YAML). Default: the bundled manipulator."),
+    mode: EditMode = typer.Option(EditMode.FORCE, "--mode", help="force: co-design; motion: design pinned; param: edit one parameter."),
+    parameter: Optional[str] = typer.Option(None, "--param", help="Design parameter to edit (--mode param)."),
+    delta: Optional[float] = typer.Option(None, "--delta", help="Change of --param per iteration, SI units (0.001 = +1 mm)."),
+    iterations: int = typer.Option(1000, "--iterations", min=1, help="Iteration limit (the paper used 1000)."),
+    rate: float = typer.Option(0.01, "--rate", help="Share of the peak force removed per iteration (force and motion modes)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Run directory. Default: runs/<spec name>-<mode>."),
+    from_run: Optional[Path] = typer.Option(None, "--from-run", help="Start from the final design and motion of an earlier run."),
+) -> None:
+    """Co-optimise design and motion so the task needs less actuator force."""
+    warnings.showwarning = _show_warning
+    try:
+        if from_run is not None:
+            if spec_path is not None:
+                _fail("give either SPEC or --from-run, not both; --from-run uses the spec of that run")
+            spec = load_spec(from_run / "spec.yaml")
+            problem = problem_from_spec(spec)
+            x0 = np.asarray(load_run(from_run)["x_final"], dtype=float)
+            if x0.shape != (problem.layout.size,):
+                _fail(f"--from-run: {from_run} does not match its spec.yaml; start again from the spec")
+        else:
+            spec = load_spec(spec_path or bundled_spec())
+            problem = problem_from_spec(spec)
+            x0 = problem.initial_guess()
+        options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate)
+        out = out or Path("runs") / f"{spec.name}-{mode.value}"
+        recorder = RunRecorder(out, spec, problem, options, x0)
+        peak0 = problem.peak_actuator_force(x0)[0]
+        console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak force {peak0:.1f} N")
+        columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
+        with Progress(*columns, console=console, transient=False) as progress:
+            task = progress.add_task("starting", total=iterations)
+
+            def on_iteration(record, x) -> None:
+                recorder.record_iteration(record, x)
+                text = f"peak {record.peak_actuator_force:8.2f} N  E {record.constraint_error:.1e}"
+                progress.update(task, completed=record.iteration, description=text)
+
+            result = optimize(problem, x0, options, on_iteration=on_iteration)
+        recorder.finish(result)
+    except ComorphError as error:
+        _fail(str(error))
+    except KeyboardInterrupt:
+        _fail(f"interrupted; the accepted iterations so far are in {out}")
+    final = problem.peak_actuator_force(result.x)[0]
+    change = 100.0 * (final - peak0) / peak0
+    console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))
+    console.print(f"peak actuator force {peak0:.1f} N -> {final:.1f} N ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
+    console.print(f"run record: {out}/result.json, history.jsonl, design.yaml")
+
+
+@app.command("show")
+def show_command(runs: list[Path] = typer.Argument(..., metavar="RUN...", help="Run directories to compare.")) -> None:
+    """Print the paper's Table-2 style comparison of one or more runs."""
+    try:
+        records = [load_run(run) for run in runs]
+    except ComorphError as error:
+        _fail(str(error))
+    console.print(comparison_table(records))
+
+
+def main() -> None:  # pragma: no cover - entry point
+    app(sys.argv[1:])

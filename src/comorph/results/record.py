@@ -1,0 +1,115 @@
+"""The run record: history.jsonl, result.json and design.yaml, written atomically per iteration.
+
+A crash loses at most the iteration in flight: every accepted iteration appends one line to
+history.jsonl and replaces result.json and design.yaml through a temporary file and a rename.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from comorph import __version__
+from comorph.errors import ComorphError
+from comorph.problem.problem import CoDesignProblem
+from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult
+from comorph.spec import Spec, spec_to_dict
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """Write-then-rename: a reader (or a crash of this process) never sees a half-written file.
+    No fsync: it tripled the time per iteration and only guards against an OS crash."""
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+
+
+def point_summary(problem: CoDesignProblem, x: np.ndarray) -> dict:
+    """Everything a report needs about one design-and-motion point, in SI units."""
+    peak, frame, actuator = problem.peak_actuator_force(x)
+    return {
+        "peak_actuator_force": peak,
+        "peak_actuator": problem.robot.actuator_names[actuator],
+        "peak_frame": frame,
+        "peak_per_actuator": problem.peak_per_actuator(x),
+        "constraint_error": problem.constraint_error(x),
+        "inequality_violation": problem.inequality_violation(x),
+        "design": problem.design_dict(x),
+        "total_mass": problem.robot.total_mass(problem.layout.design(x)),
+        "q": problem.layout.q(x).tolist(),
+        "tau": problem.layout.tau(x).tolist(),
+        "actuator_lengths": problem.stroke.lengths(x).tolist(),
+    }
+
+
+def design_spec(spec: Spec, problem: CoDesignProblem, x: np.ndarray) -> dict:
+    """The spec with the design of x, and its first pose as IK seed, so a new run starts there."""
+    data = spec_to_dict(spec)
+    for name, value in problem.design_dict(x).items():
+        bounds = data["parameters"][name]
+        bounds["value"] = float(np.clip(value, bounds["lower"], bounds["upper"]))
+    data["task"]["initial_pose_deg"] = np.rad2deg(problem.layout.q(x)[0]).round(9).tolist()
+    return data
+
+
+class RunRecorder:
+    """Writes one run's directory as the optimisation goes."""
+
+    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem, options: OptimizeOptions, x_initial: np.ndarray):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.spec, self.problem, self.options, self.x_initial = spec, problem, options, x_initial
+        self.history_path = self.directory / "history.jsonl"
+        self.history_path.write_text("")
+        _write_atomically(self.directory / "spec.yaml", yaml.safe_dump(spec_to_dict(spec), sort_keys=False))
+        self.iterations = 0
+        self._write_result(x_initial, status="running", stop_reason=None)
+
+    def record_iteration(self, record: IterationRecord, x: np.ndarray) -> None:
+        with open(self.history_path, "a") as handle:
+            handle.write(json.dumps(dataclasses.asdict(record)) + "\n")
+        self.iterations = record.iteration
+        self._write_result(x, status="running", stop_reason=None)
+
+    def finish(self, result: OptimizeResult) -> None:
+        self._write_result(result.x, status="finished", stop_reason=result.stop_reason.value, message=result.message)
+
+    def _write_result(self, x: np.ndarray, status: str, stop_reason: str | None, message: str = "") -> None:
+        options = self.options
+        result = {
+            "comorph_version": __version__,
+            "spec_name": self.spec.name,
+            "mode": options.mode.value,
+            "parameter": options.parameter,
+            "delta": options.delta,
+            "status": status,
+            "stop_reason": stop_reason,
+            "message": message,
+            "iterations": self.iterations,
+            "times": self.problem.plan.times.tolist(),
+            "actuators": self.problem.robot.actuator_names,
+            "joints": self.problem.robot.joint_names,
+            "initial": point_summary(self.problem, self.x_initial),
+            "final": point_summary(self.problem, x),
+            "design": self.problem.design_dict(x),
+            "x_initial": self.x_initial.tolist(),
+            "x_final": x.tolist(),
+        }
+        _write_atomically(self.directory / "result.json", json.dumps(result, indent=1))
+        design = design_spec(self.spec, self.problem, x)
+        _write_atomically(self.directory / "design.yaml", yaml.safe_dump(design, sort_keys=False))
+
+
+def load_run(directory: str | Path) -> dict:
+    path = Path(directory) / "result.json"
+    if not path.is_file():
+        raise ComorphError(f"{directory}: no result.json here; give the --out directory of a comorph optimize run")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise ComorphError(f"{path}: is not valid JSON; re-run comorph optimize to rewrite it") from None

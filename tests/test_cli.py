@@ -1,0 +1,94 @@
+"""The command line end to end: optimize writes its run record, show reads it, design.yaml loops back."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+import comorph
+from comorph.examples import bundled_spec
+
+
+def comorph_cli(*args, cwd=None):
+    run = subprocess.run([sys.executable, "-m", "comorph", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    assert run.returncode == 0, run.stderr
+    return run.stdout
+
+
+@pytest.fixture(scope="module")
+def force_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "force"
+    comorph_cli("optimize", "--iterations", 5, "--out", out)  # no SPEC: the bundled manipulator
+    return out
+
+
+def test_optimize_writes_history_result_and_design(force_run):
+    history = [json.loads(line) for line in (force_run / "history.jsonl").read_text().splitlines()]
+    result = json.loads((force_run / "result.json").read_text())
+    assert len(history) == result["iterations"] == 5
+    assert [h["iteration"] for h in history] == [1, 2, 3, 4, 5]
+    for key in ("peak_actuator_force", "constraint_error", "design", "status", "fraction"):
+        assert key in history[0]
+    assert result["status"] == "finished"
+    assert result["final"]["peak_actuator_force"] < result["initial"]["peak_actuator_force"]
+    assert result["final"]["constraint_error"] <= 1e-6
+    assert result["design"] == result["final"]["design"] == history[-1]["design"]
+    assert history[-1]["peak_actuator_force"] == pytest.approx(result["final"]["peak_actuator_force"])
+
+
+def test_result_json_is_consistent_with_its_own_motion(force_run):
+    """Re-evaluate the recorded final point from the spec: E and the peak must match."""
+    result = json.loads((force_run / "result.json").read_text())
+    problem = comorph.problem_from_spec(comorph.load_spec(force_run / "spec.yaml"))
+    x = np.array(result["x_final"])
+    assert problem.constraint_error(x) <= 1e-6 and problem.inequality_violation(x) <= 1e-9
+    assert problem.peak_actuator_force(x)[0] == pytest.approx(result["final"]["peak_actuator_force"], rel=1e-12)
+    assert np.allclose(problem.layout.tau(x), result["final"]["tau"])
+
+
+def test_design_yaml_is_a_spec_that_optimize_accepts(force_run, tmp_path):
+    design = comorph.load_spec(force_run / "design.yaml")
+    result = json.loads((force_run / "result.json").read_text())
+    assert {n: p.value for n, p in design.parameters.items()} == pytest.approx(result["design"], abs=1e-12)
+    comorph_cli("optimize", force_run / "design.yaml", "--iterations", 1, "--out", tmp_path / "again")
+    again = json.loads((tmp_path / "again" / "result.json").read_text())
+    assert again["initial"]["design"] == pytest.approx(result["design"], abs=1e-12)
+    # IK seeded with the optimised first pose starts there and stays on the same branch; the
+    # redundant arm's later frames may differ (IK takes the pose nearest the previous frame).
+    assert np.allclose(again["initial"]["q"][0], result["final"]["q"][0], atol=1e-6)
+    assert np.abs(np.array(again["initial"]["q"]) - result["final"]["q"]).max() < 0.1
+
+
+def test_from_run_continues_with_a_parameter_edit(force_run, tmp_path):
+    out = tmp_path / "edit"
+    comorph_cli("optimize", "--from-run", force_run, "--mode", "param", "--param", "link1_length", "--delta", 0.001, "--iterations", 3, "--out", out)
+    start = json.loads((force_run / "result.json").read_text())["design"]["link1_length"]
+    edited = json.loads((out / "result.json").read_text())
+    assert edited["design"]["link1_length"] == pytest.approx(start + 0.003, abs=1e-12)
+
+
+def test_show_prints_the_table_2_comparison(force_run):
+    text = comorph_cli("show", force_run)
+    assert "initial" in text and "design optimised" in text and "peak actuator" in text
+    result = json.loads((force_run / "result.json").read_text())
+    assert f"{result['final']['peak_actuator_force']:.1f}" in text
+
+
+def test_param_mode_without_a_parameter_is_a_one_line_error(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--mode", "param", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.strip().startswith("error: --mode param needs --param NAME")
+
+
+def test_every_bundled_example_is_valid_at_its_start():
+    """As MuJoCo Menagerie: one test loads every bundled robot and checks its starting point."""
+    specs = sorted(bundled_spec().parent.parent.glob("*/*.yaml"))
+    assert specs
+    for path in specs:
+        problem = comorph.problem_from_spec(comorph.load_spec(path))
+        x0 = problem.initial_guess()
+        assert problem.constraint_error(x0) <= 1e-12 and problem.inequality_violation(x0) == 0.0, path
+        assert yaml.safe_load(path.read_text())["name"] == problem.robot.name
