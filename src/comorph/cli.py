@@ -20,7 +20,7 @@ from comorph.results.table import comparison_table
 from comorph.solve import EditMode, OptimizeOptions, optimize
 from comorph.spec import load_spec
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, help=__doc__)
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, help="Co-design a robot's parameters and motion so its task needs less actuator force.")
 console = Console()
 errors = Console(stderr=True)
 
