@@ -63,7 +63,7 @@ def optimize_command(
             x0 = problem.initial_guess()
         options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate)
         out = out or Path("runs") / f"{spec.name}-{mode.value}"
-        recorder = RunRecorder(out, spec, problem, options, x0)
+        recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run)
         peak0 = problem.peak_actuator_force(x0)[0]
         console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak force {peak0:.1f} N")
         columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
@@ -96,6 +96,21 @@ def show_command(runs: list[Path] = typer.Argument(..., metavar="RUN...", help="
     except ComorphError as error:
         _fail(str(error))
     console.print(comparison_table(records))
+
+
+# Commands that live beside the stage they serve register themselves here, one line each:
+# a module defines `register(app: typer.Typer) -> None` and is listed below.
+COMMAND_MODULES: list[str] = []
+
+
+def _register_commands() -> None:
+    import importlib
+
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(app)
+
+
+_register_commands()
 
 
 def main() -> None:  # pragma: no cover - entry point

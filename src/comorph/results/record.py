@@ -60,7 +60,8 @@ def design_spec(spec: Spec, problem: CoDesignProblem, x: np.ndarray) -> dict:
 class RunRecorder:
     """Writes one run's directory as the optimisation goes."""
 
-    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem, options: OptimizeOptions, x_initial: np.ndarray):
+    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem, options: OptimizeOptions, x_initial: np.ndarray, from_run: str | Path | None = None):
+        self.from_run = None if from_run is None else str(Path(from_run).resolve())
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.spec, self.problem, self.options, self.x_initial = spec, problem, options, x_initial
@@ -87,6 +88,7 @@ class RunRecorder:
             "mode": options.mode.value,
             "parameter": options.parameter,
             "delta": options.delta,
+            "from_run": self.from_run,  # the run this one continued, for chained histories
             "status": status,
             "stop_reason": stop_reason,
             "message": message,
