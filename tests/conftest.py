@@ -9,9 +9,11 @@ from comorph.examples import bundled_spec
 SPECS = Path(__file__).parent / "specs"
 MANIPULATOR = bundled_spec("manipulator_linear")
 SPATIAL_ARM = SPECS / "spatial_arm.yaml"
+MIXED_ARM = SPECS / "mixed_arm.yaml"  # four-bar, linear and rotary actuators on one arm
+FOURBAR_ARM = bundled_spec("fourbar_arm")
 
 
-@pytest.fixture(scope="session", params=[MANIPULATOR, SPATIAL_ARM], ids=["manipulator", "spatial_arm"])
+@pytest.fixture(scope="session", params=[MANIPULATOR, SPATIAL_ARM, MIXED_ARM, FOURBAR_ARM], ids=["manipulator", "spatial_arm", "mixed_arm", "fourbar_arm"])
 def problem(request):
     return comorph.problem_from_spec(comorph.load_spec(request.param))
 
@@ -36,7 +38,9 @@ def perturbed_point(problem, rng, scale=0.05):
     """A generic x (off the manifold) to check derivatives away from special points."""
     x = problem.initial_guess()
     layout = problem.layout
-    x[layout.design_index] = random_design(problem.robot, rng)
+    # Near the spec's design (a few % of each range), where every four-bar still closes.
+    robot = problem.robot
+    x[layout.design_index] += (robot.design_upper - robot.design_lower) * rng.uniform(-0.03, 0.03, size=robot.np)
     x[layout.q_index] += rng.normal(scale=scale, size=layout.q_index.shape)
     x[layout.tau_index] += rng.normal(scale=10.0, size=layout.tau_index.shape)
     return x

@@ -25,11 +25,11 @@ def test_each_set_jacobian_matches_central_differences(problem, seed):
     for constraint_set in all_sets(problem):
         analytic = constraint_set.jacobian(x, problem.layout.size).toarray()
         numeric = central_differences(constraint_set.calc, x)
-        scale = max(1.0, np.abs(numeric).max())
-        assert np.abs(analytic - numeric).max() <= 1e-6 * scale, constraint_set.name
+        scale = max(1.0, np.abs(numeric).max(initial=0.0))
+        assert np.abs(analytic - numeric).max(initial=0.0) <= 1e-6 * scale, constraint_set.name
         # The design columns are where co-design lives: check them on their own too.
         design = problem.layout.design_index
-        assert np.abs(analytic[:, design] - numeric[:, design]).max() <= 1e-6 * scale, constraint_set.name
+        assert np.abs(analytic[:, design] - numeric[:, design]).max(initial=0.0) <= 1e-6 * scale, constraint_set.name
 
 
 def test_calc_and_calc_diff_agree(problem):

@@ -2,20 +2,25 @@
 
 import numpy as np
 
-from conftest import random_design
 
 
 def test_moment_arm_columns_are_length_derivatives(problem):
     robot = problem.robot
     rng = np.random.default_rng(0)
-    design = random_design(robot, rng)
+    design = robot.design_values
     for _ in range(5):
-        q = rng.uniform(-np.pi, np.pi, robot.nq)
+        q = problem.initial_guess()[problem.layout.q_index[0]] + rng.normal(scale=0.1, size=robot.nq)  # near the task, where linkages close
         R = robot.moment_arms(q, design).full()
         step = 1e-6
         for column, k in enumerate(robot.linear_actuator_indices):
             numeric = [
                 (robot.actuator_lengths(q + step * e, design).full().ravel()[column] - robot.actuator_lengths(q - step * e, design).full().ravel()[column]) / (2 * step)
+                for e in np.eye(robot.nq)
+            ]
+            assert np.allclose(R[:, k], numeric, atol=1e-8)
+        for column, k in enumerate(robot.fourbar_indices):
+            numeric = [
+                (robot.servo_angles(q + step * e, design).full().ravel()[column] - robot.servo_angles(q - step * e, design).full().ravel()[column]) / (2 * step)
                 for e in np.eye(robot.nq)
             ]
             assert np.allclose(R[:, k], numeric, atol=1e-8)

@@ -5,7 +5,7 @@ import pytest
 
 import comorph
 from comorph import EditMode, OptimizeOptions, StopReason, optimize
-from conftest import MANIPULATOR, SPATIAL_ARM
+from conftest import MANIPULATOR, MIXED_ARM, SPATIAL_ARM
 
 
 def independent_check(spec_path, x):
@@ -28,7 +28,7 @@ def independent_check(spec_path, x):
     return problem
 
 
-@pytest.mark.parametrize("spec_path", [MANIPULATOR, SPATIAL_ARM], ids=["manipulator", "spatial_arm"])
+@pytest.mark.parametrize("spec_path", [MANIPULATOR, SPATIAL_ARM, MIXED_ARM], ids=["manipulator", "spatial_arm", "mixed_arm"])
 def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path):
     problem = comorph.problem_from_spec(comorph.load_spec(spec_path))
     x0 = problem.initial_guess()

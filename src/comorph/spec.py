@@ -105,7 +105,30 @@ class LinearActuatorSpec(_Strict):
     attach_to: PointSpec
 
 
-ActuatorSpec = Annotated[Union[RotaryActuatorSpec, LinearActuatorSpec], Field(discriminator="type")]
+class FourBarActuatorSpec(_Strict):
+    """A servo driving `joint` through a planar four-bar linkage (paper section 4.2.2, Figure 4).
+
+    The servo sits on the joint's parent link and turns a crank; a coupler joins the crank's tip
+    to a passive joint (the rocker point) on the joint's child link. The bars are massless, so
+    the linkage acts as a pure torque source: joint torque = h(q) * servo torque, h = dq_servo/dq.
+    The servo angle is measured about the joint axis from the parent link's x axis (or y, when x
+    is the axis); `branch` picks which of the two assembly configurations the linkage is in.
+    """
+
+    type: Literal["fourbar"]
+    name: str
+    joint: str
+    servo: PointSpec  # servo axis position, on the parent link of `joint`
+    rocker: PointSpec  # passive joint, on the child link of `joint`
+    crank_length: Scalar
+    coupler_length: Scalar
+    branch: Literal[1, -1] = 1
+    servo_lower_deg: float = -180.0
+    servo_upper_deg: float = 180.0
+    toggle_margin_deg: float = 10.0  # keep crank and coupler this far from collinear (toggle)
+
+
+ActuatorSpec = Annotated[Union[RotaryActuatorSpec, LinearActuatorSpec, FourBarActuatorSpec], Field(discriminator="type")]
 
 
 class TaskSpec(_Strict):
@@ -143,7 +166,7 @@ def parse_spec(data: dict, source: str = "spec") -> Spec:
     except ValidationError as error:
         first = error.errors()[0]
         # Union members report their own name in loc; drop those to name the field the user wrote.
-        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear"))
+        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar"))
         field = _format_location(loc) or source
         kind = first["type"]
         if kind == "missing":
@@ -253,6 +276,8 @@ def check_spec(spec: Spec) -> None:
             if act.joint not in joint_names:
                 raise SpecError(f"{where}.joint", f"unknown joint '{act.joint}'", f"use one of {joint_names}")
             actuated.add(act.joint)
+        elif isinstance(act, FourBarActuatorSpec):
+            _check_fourbar(spec, act, where, joint_names, scalar, point)
         else:
             for field in ("body_length", "stroke"):
                 scalar(getattr(act, field), f"{where}.{field}", positive=True)
@@ -278,6 +303,56 @@ def check_spec(spec: Spec) -> None:
                     break
     if task.initial_pose_deg is not None and len(task.initial_pose_deg) != len(spec.links):
         raise SpecError("task.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
+
+
+def _check_fourbar(spec: Spec, act: FourBarActuatorSpec, where: str, joint_names, scalar, point) -> None:
+    if act.joint not in joint_names:
+        raise SpecError(f"{where}.joint", f"unknown joint '{act.joint}'", f"use one of {joint_names}")
+    link = spec.links[joint_names.index(act.joint)]
+    point(act.servo, f"{where}.servo")
+    point(act.rocker, f"{where}.rocker")
+    if act.servo.link != link.parent:
+        raise SpecError(f"{where}.servo.link", f"'{act.servo.link}' is not in the loop of {act.joint}", f"mount the servo on '{link.parent}', the joint's parent link")
+    if act.rocker.link != link.name:
+        raise SpecError(f"{where}.rocker.link", f"'{act.rocker.link}' is not in the loop of {act.joint}", f"put the passive joint on '{link.name}', the joint's child link")
+    crank = scalar(act.crank_length, f"{where}.crank_length", positive=True)
+    coupler = scalar(act.coupler_length, f"{where}.coupler_length", positive=True)
+    if act.servo_lower_deg >= act.servo_upper_deg:
+        raise SpecError(f"{where}.servo_lower_deg", "is not below servo_upper_deg", "fix the servo range")
+    if not 0.0 < act.toggle_margin_deg < 90.0:
+        raise SpecError(f"{where}.toggle_margin_deg", f"{act.toggle_margin_deg} is not in (0, 90)", "use a few degrees, e.g. 10")
+    # The other two sides of the loop are the ground (joint to servo) and the rocker arm (joint
+    # to passive joint); their in-plane lengths are only known after the model is built, so the
+    # full closure test runs there. The coupler alone must not outreach everything else.
+    ground = _distance(spec, act.servo, link.joint.anchor, link.joint.offset)
+    rocker = [_value(spec, v) for v in act.rocker.offset]
+    if act.rocker.anchor == "end":
+        rocker[0] += _value(spec, link.length)
+    rocker_arm = _norm(rocker)
+    longest = max(crank, coupler, ground, rocker_arm)
+    if 2 * longest >= crank + coupler + ground + rocker_arm:
+        side = "coupler_length" if longest == coupler else "crank_length" if longest == crank else "servo" if longest == ground else "rocker"
+        raise SpecError(f"{where}.{side}", f"the loop cannot close: one side ({longest:.4g} m) is as long as the other three together", "shorten it or lengthen the others")
+
+
+def _value(spec: Spec, value: Scalar) -> float:
+    return spec.parameters[value].value if isinstance(value, str) else float(value)
+
+
+def _norm(v) -> float:
+    return sum(x * x for x in v) ** 0.5
+
+
+def _distance(spec: Spec, servo: PointSpec, joint_anchor: str, joint_offset) -> float:
+    """Distance on the parent link from the joint to the servo (both points on that link)."""
+    parent_length = 0.0 if servo.link == spec.base.name else _value(spec, next(l.length for l in spec.links if l.name == servo.link))
+    joint = [_value(spec, v) for v in joint_offset]
+    if joint_anchor == "end":
+        joint[0] += parent_length
+    servo_point = [_value(spec, v) for v in servo.offset]
+    if servo.anchor == "end":
+        servo_point[0] += parent_length
+    return _norm([a - b for a, b in zip(servo_point, joint)])
 
 
 def spec_to_dict(spec: Spec) -> dict:

@@ -14,8 +14,9 @@ import casadi as ca
 import numpy as np
 
 from comorph.errors import SpecError
-from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis, skew
-from comorph.spec import LinearActuatorSpec, PointSpec, Spec
+from comorph.model.fourbar import crank_tip, plane_basis, servo_angle
+from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis
+from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, Spec
 
 
 @dataclass(frozen=True)
@@ -30,10 +31,13 @@ class DesignParameter:
 @dataclass(frozen=True)
 class Actuator:
     name: str
-    kind: str  # "rotary" or "linear"
-    joint_index: int | None = None  # rotary: the joint it drives
+    kind: str  # "rotary", "linear" or "fourbar"
+    joint_index: int | None = None  # rotary and fourbar: the joint it drives
     length_lower: float | None = None  # linear: body length
     length_upper: float | None = None  # linear: body length + stroke
+    servo_lower: float | None = None  # fourbar: servo angle range (rad)
+    servo_upper: float | None = None
+    toggle_cosine: float | None = None  # fourbar: |cos(alpha)| must stay below this
 
 
 class Robot:
@@ -63,6 +67,7 @@ class Robot:
         self.actuator_names = [a.name for a in self.actuators]
         self.na = len(self.actuators)
         self.linear_actuator_indices = [k for k, a in enumerate(self.actuators) if a.kind == "linear"]
+        self.fourbar_indices = [k for k, a in enumerate(self.actuators) if a.kind == "fourbar"]
 
         self.q = ca.SX.sym("q", self.nq)
         self.qd = ca.SX.sym("qd", self.nv)
@@ -205,15 +210,78 @@ class Robot:
         return ca.Function("actuator_lengths", [self.q, self.p], [self.actuator_length_expression], ["q", "p"], ["l"])
 
     @cached_property
+    def _fourbar_loops(self) -> list[dict]:
+        """Per four-bar (order fourbar_indices): SX of its servo angle, cos(alpha), and loop points
+        in the parent link's frame (servo S, rocker point P, crank tip C), with its bar lengths."""
+        loops = []
+        for k in self.fourbar_indices:
+            spec = self.spec.actuators[k]
+            j = self.joint_names.index(spec.joint)
+            link = self.spec.links[j]
+            servo = self.local_point(spec.servo.link, spec.servo.anchor, spec.servo.offset)
+            origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
+            rotation = rotation_about_axis(self.joint_axis[j], self.q[j])
+            rocker = origin + rotation @ self.local_point(link.name, spec.rocker.anchor, spec.rocker.offset)
+            crank, coupler = self.scalar(spec.crank_length), self.scalar(spec.coupler_length)
+            angle, cosine = servo_angle(servo, rocker, crank, coupler, self.joint_axis[j], spec.branch)
+            tip = crank_tip(servo, angle, crank, self.joint_axis[j])
+            loops.append({"angle": angle, "cosine": cosine, "servo": servo, "rocker": rocker, "tip": tip, "crank": crank, "coupler": coupler, "joint": j})
+        return loops
+
+    @cached_property
+    def servo_angle_expression(self) -> ca.SX:
+        return ca.vertcat(*[loop["angle"] for loop in self._fourbar_loops]) if self.fourbar_indices else ca.SX(0, 1)
+
+    @cached_property
+    def servo_angles(self) -> ca.Function:
+        """Servo angle of every four-bar (order fourbar_indices), from the closed-form closure."""
+        return ca.Function("servo_angles", [self.q, self.p], [self.servo_angle_expression], ["q", "p"], ["q_servo"])
+
+    @cached_property
+    def toggle_cosine_expression(self) -> ca.SX:
+        return ca.vertcat(*[loop["cosine"] for loop in self._fourbar_loops]) if self.fourbar_indices else ca.SX(0, 1)
+
+    @cached_property
+    def loop_closure_residuals(self) -> ca.Function:
+        """In-plane |C - P| - coupler length of every four-bar (paper eq. 10): zero when closed."""
+        residuals = []
+        for loop in self._fourbar_loops:
+            u, v = plane_basis(self.joint_axis[loop["joint"]])
+            gap = loop["tip"] - loop["rocker"]
+            residuals.append(ca.sqrt(ca.dot(ca.DM(u), gap) ** 2 + ca.dot(ca.DM(v), gap) ** 2) - loop["coupler"])
+        expr = ca.vertcat(*residuals) if residuals else ca.SX(0, 1)
+        return ca.Function("loop_closure_residuals", [self.q, self.p], [expr], ["q", "p"], ["residual"])
+
+    @cached_property
+    def fourbar_points(self) -> ca.Function:
+        """World positions (3 x 4 per four-bar: servo, crank tip, rocker point, joint) for drawing."""
+        columns = []
+        for k, loop in zip(self.fourbar_indices, self._fourbar_loops):
+            link = self.spec.links[loop["joint"]]
+            if link.parent == self.spec.base.name:
+                R_WA, p_WA = ca.SX.eye(3), ca.SX.zeros(3)
+            else:
+                R_WA, p_WA = self._link_poses[self.link_names.index(link.parent)]
+            origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
+            columns += [p_WA + R_WA @ point for point in (loop["servo"], loop["tip"], loop["rocker"], origin)]
+        expr = ca.horzcat(*columns) if columns else ca.SX(3, 0)
+        return ca.Function("fourbar_points", [self.q, self.p], [expr], ["q", "p"], ["points"])
+
+    @cached_property
     def moment_arm_expression(self) -> ca.SX:
-        """R (nv x na): joint torques = R @ actuator forces. By virtual work a linear actuator's
-        column is dl/dq (a positive force extends it); a rotary actuator's is a unit vector."""
+        """R (nv x na): joint torques = R @ actuator forces. By virtual work each column is the
+        derivative of the actuator's own coordinate: dl/dq for a linear actuator (a positive
+        force extends it), dq_servo/dq = h for a four-bar (paper eqs. 6-7), a unit vector for a
+        rotary servo on its joint."""
         columns = []
         dl_dq = ca.jacobian(self.actuator_length_expression, self.q) if self.linear_actuator_indices else None
+        dservo_dq = ca.jacobian(self.servo_angle_expression, self.q) if self.fourbar_indices else None
         for k, act in enumerate(self.actuators):
             if act.kind == "rotary":
                 column = ca.SX.zeros(self.nv)
                 column[act.joint_index] = 1
+            elif act.kind == "fourbar":
+                column = dservo_dq[self.fourbar_indices.index(k), :].T
             else:
                 column = dl_dq[self.linear_actuator_indices.index(k), :].T
             columns.append(column)
@@ -256,6 +324,12 @@ class Robot:
 def _actuator(spec, joint_names: list[str]) -> Actuator:
     if isinstance(spec, LinearActuatorSpec):
         return Actuator(spec.name, "linear", length_lower=spec.body_length, length_upper=spec.body_length + spec.stroke)
+    if isinstance(spec, FourBarActuatorSpec):
+        return Actuator(
+            spec.name, "fourbar", joint_index=joint_names.index(spec.joint),
+            servo_lower=float(np.deg2rad(spec.servo_lower_deg)), servo_upper=float(np.deg2rad(spec.servo_upper_deg)),
+            toggle_cosine=float(np.cos(np.deg2rad(spec.toggle_margin_deg))),
+        )
     return Actuator(spec.name, "rotary", joint_index=joint_names.index(spec.joint))
 
 
@@ -274,6 +348,11 @@ def _collect_parameters(spec: Spec) -> list[DesignParameter]:
     for act in spec.actuators:
         if isinstance(act, LinearActuatorSpec):
             for v in (*act.attach_from.offset, *act.attach_to.offset):
+                mark(v, "attachment")
+        if isinstance(act, FourBarActuatorSpec):
+            mark(act.crank_length, "length")
+            mark(act.coupler_length, "length")
+            for v in (*act.servo.offset, *act.rocker.offset):
                 mark(v, "attachment")
     for item in (*spec.payloads, *spec.end_effectors):
         for v in item.offset:

@@ -41,6 +41,17 @@ def check_fixed_rows(robot: Robot, plan: MotionPlan, design: np.ndarray) -> None
             raise TaskError(f"task.targets.{name}: the robot cannot move this point along {axis}; set every {axis} to {value:.6g}")
 
 
+def actuator_limits(robot: Robot, q: ca.SX, p: ca.SX) -> tuple[ca.SX, np.ndarray, np.ndarray]:
+    """Actuator-side limits as (expression, lower, upper): linear strokes, four-bar servo ranges
+    and four-bar toggle margins, in that order."""
+    linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
+    fourbars = [robot.actuators[k] for k in robot.fourbar_indices]
+    expression = ca.vertcat(robot.actuator_lengths(q, p), robot.servo_angles(q, p), ca.Function("c", [robot.q, robot.p], [robot.toggle_cosine_expression])(q, p))
+    lower = [a.length_lower for a in linear] + [a.servo_lower for a in fourbars] + [-a.toggle_cosine for a in fourbars]
+    upper = [a.length_upper for a in linear] + [a.servo_upper for a in fourbars] + [a.toggle_cosine for a in fourbars]
+    return expression, np.array(lower, dtype=float), np.array(upper, dtype=float)
+
+
 def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np.ndarray:
     """Joint positions (frames, nq) reaching every target, each frame closest to the previous one."""
     q = ca.SX.sym("q", robot.nq)
@@ -49,13 +60,15 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
     p = ca.SX.sym("p", robot.np)
     rows = robot.movable_end_effector_rows
     tracking = (robot.end_effector_positions(q, p) - target)[rows.tolist()]
-    lengths = robot.actuator_lengths(q, p)
-    nlp = {"x": q, "p": ca.vertcat(target, reference, p), "f": ca.sumsqr(q - reference), "g": ca.vertcat(tracking, lengths)}
-    options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 300}
+    limits, limit_lower, limit_upper = actuator_limits(robot, q, p)
+    nlp = {"x": q, "p": ca.vertcat(target, reference, p), "f": ca.sumsqr(q - reference), "g": ca.vertcat(tracking, limits)}
+    # show_eval_warnings off: a linkage that cannot close at a trial pose gives NaN there, which
+    # IPOPT handles by backtracking; the warning would only clutter the one-line error output.
+    options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 300, "show_eval_warnings": False}
     solver = ca.nlpsol("inverse_kinematics", "ipopt", nlp, options)
-    linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
-    lower_g = np.concatenate([np.zeros(tracking.numel()), [a.length_lower + LIMIT_MARGIN for a in linear]])
-    upper_g = np.concatenate([np.zeros(tracking.numel()), [a.length_upper - LIMIT_MARGIN for a in linear]])
+    limits_of = ca.Function("limits", [q, p], [limits])
+    lower_g = np.concatenate([np.zeros(tracking.numel()), limit_lower + LIMIT_MARGIN])
+    upper_g = np.concatenate([np.zeros(tracking.numel()), limit_upper - LIMIT_MARGIN])
     check_fixed_rows(robot, plan, design)
     targets = target_vector(robot, plan)
     seed = np.zeros(robot.nq) if plan.initial_pose is None else np.asarray(plan.initial_pose, dtype=float)
@@ -72,12 +85,12 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
         )
         q_i = result["x"].full().ravel()
         error = np.abs(robot.end_effector_positions(q_i, design).full().ravel() - targets[i]).max(initial=0.0)
-        lengths_i = robot.actuator_lengths(q_i, design).full().ravel()
+        values = limits_of(q_i, design).full().ravel()
         inside = np.all(q_i >= robot.joint_lower) and np.all(q_i <= robot.joint_upper)
-        inside = inside and np.all(lengths_i >= lower_g[len(rows):] - 1e-9) and np.all(lengths_i <= upper_g[len(rows):] + 1e-9)
+        inside = inside and np.all(np.isfinite(values)) and np.all(values >= limit_lower - 1e-9) and np.all(values <= limit_upper + 1e-9)
         if not inside or error > 1e-8:
             raise TaskError(
-                f"task.targets: frame {i} is unreachable within the joint and stroke limits "
+                f"task.targets: frame {i} is unreachable within the joint, stroke and linkage limits "
                 f"(closest miss {error:.3g} m); move the target closer or change the design"
             )
         solution[i] = q_i

@@ -14,9 +14,11 @@ from comorph.problem.sets import ConstraintSet, block_pattern, frame_blocks
 class _Bounds(ConstraintSet):
     """[v - lower; upper - v] >= 0 for variables v = x[index] (finite bounds only)."""
 
-    def __init__(self, index: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    def __init__(self, index: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: np.ndarray):
+        names = np.broadcast_to(names, index.shape).ravel()
         index, lower, upper = index.ravel(), np.broadcast_to(lower, index.shape).ravel(), np.broadcast_to(upper, index.shape).ravel()
         has_lower, has_upper = np.isfinite(lower), np.isfinite(upper)
+        self.labels = [f"{n} at its lower bound" for n in names[has_lower]] + [f"{n} at its upper bound" for n in names[has_upper]]
         self.lower_index, self.lower = index[has_lower], lower[has_lower]
         self.upper_index, self.upper = index[has_upper], upper[has_upper]
         self.rows = len(self.lower_index) + len(self.upper_index)
@@ -34,53 +36,89 @@ class JointLimits(_Bounds):
     name = "joint_limits"
 
     def __init__(self, robot: Robot, layout: VariableLayout):
-        super().__init__(layout.q_index, robot.joint_lower, robot.joint_upper)
+        names = np.array([[f"{joint} at frame {f}" for joint in robot.joint_names] for f in range(layout.frames)])
+        super().__init__(layout.q_index, robot.joint_lower, robot.joint_upper, names)
 
 
 class DesignBounds(_Bounds):
     name = "design_bounds"
 
     def __init__(self, robot: Robot, layout: VariableLayout):
-        super().__init__(layout.design_index, robot.design_lower, robot.design_upper)
+        super().__init__(layout.design_index, robot.design_lower, robot.design_upper, np.array(robot.parameter_names))
 
 
-class ActuatorStroke(ConstraintSet):
-    """[l_k - body_k; body_k + stroke_k - l_k] >= 0 for every linear actuator k and frame."""
+class PerFrameBounds(ConstraintSet):
+    """[e(q_i, p) - lower; upper - e(q_i, p)] >= 0 at every frame, for an SX expression e of q and p."""
 
-    name = "actuator_stroke"
-
-    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
+    def __init__(self, name: str, robot: Robot, plan: MotionPlan, layout: VariableLayout, expression: ca.SX, lower, upper, element_names: list[str], quantity: str):
+        self.name = name
+        self.labels = [
+            f"{element} {quantity} at frame {f} at its {side} bound"
+            for f in range(plan.frames) for side in ("lower", "upper") for element in element_names
+        ]
         self.layout = layout
         self.frames = plan.frames
-        linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
-        self.lower = np.array([a.length_lower for a in linear])
-        self.upper = np.array([a.length_upper for a in linear])
-        k = len(linear)
+        self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        k = expression.numel()
         self.rows = 2 * plan.frames * k
         q, p = robot.q, robot.p
-        length = robot.actuator_length_expression
-        self._value = ca.Function("stroke", [q, p], [length]).map(plan.frames)
-        self._diff = ca.Function("stroke_diff", [q, p], [length, ca.densify(ca.jacobian(length, q)), ca.densify(ca.jacobian(length, p))]).map(plan.frames)
+        self._value = ca.Function(f"{name}_value", [q, p], [expression]).map(plan.frames)
+        jacobians = [ca.densify(ca.jacobian(expression, q)), ca.densify(ca.jacobian(expression, p))]
+        self._diff = ca.Function(f"{name}_diff", [q, p], [expression, *jacobians]).map(plan.frames)
         # Rows per frame: k lower-bound rows then k upper-bound rows.
         rows = np.arange(self.rows).reshape(plan.frames, 2 * k)
         design_cols = np.broadcast_to(layout.design_index, (plan.frames, layout.n_design))
         parts = [block_pattern(rows, layout.q_index), block_pattern(rows, design_cols)]
         self.pattern = (np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts]))
 
-    def lengths(self, x: np.ndarray) -> np.ndarray:
-        """(frames, k) linear-actuator lengths."""
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """(frames, k) values of the bounded expression."""
         return self._value(self.layout.q(x).T, self.layout.design(x)).full().T
 
-    def _margins(self, lengths: np.ndarray) -> np.ndarray:
-        return np.hstack([lengths - self.lower, self.upper - lengths]).ravel()
+    def _margins(self, values: np.ndarray) -> np.ndarray:
+        return np.hstack([values - self.lower, self.upper - values]).ravel()
 
     def calc(self, x: np.ndarray) -> np.ndarray:
-        return self._margins(self.lengths(x))
+        return self._margins(self.values(x))
 
     def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = self._diff(self.layout.q(x).T, self.layout.design(x))
-        lengths = out[0].full().T
+        values = out[0].full().T
         d_q, d_p = frame_blocks(out[1], self.frames), frame_blocks(out[2], self.frames)
         signed_q = np.concatenate([d_q, -d_q], axis=1)  # (frames, 2k, nq)
         signed_p = np.concatenate([d_p, -d_p], axis=1)
-        return self._margins(lengths), np.concatenate([signed_q.ravel(), signed_p.ravel()])
+        return self._margins(values), np.concatenate([signed_q.ravel(), signed_p.ravel()])
+
+
+class ActuatorStroke(PerFrameBounds):
+    """Every linear actuator's length within [body, body + stroke] at every frame (paper eq. 12)."""
+
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
+        linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
+        lower, upper = [a.length_lower for a in linear], [a.length_upper for a in linear]
+        names = [robot.actuator_names[k] for k in robot.linear_actuator_indices]
+        super().__init__("actuator_stroke", robot, plan, layout, robot.actuator_length_expression, lower, upper, names, "length")
+
+    def lengths(self, x: np.ndarray) -> np.ndarray:
+        """(frames, k) linear-actuator lengths."""
+        return self.values(x)
+
+
+class ServoRange(PerFrameBounds):
+    """Every four-bar servo's angle within its range at every frame."""
+
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
+        fourbars = [robot.actuators[k] for k in robot.fourbar_indices]
+        lower, upper = [a.servo_lower for a in fourbars], [a.servo_upper for a in fourbars]
+        names = [robot.actuator_names[k] for k in robot.fourbar_indices]
+        super().__init__("servo_range", robot, plan, layout, robot.servo_angle_expression, lower, upper, names, "servo angle")
+
+
+class FourBarToggleMargin(PerFrameBounds):
+    """|cos(alpha)| <= cos(margin) for every four-bar and frame: the loop closes, stays on its
+    assembly branch and away from the toggle where h is unbounded."""
+
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
+        limits = np.array([robot.actuators[k].toggle_cosine for k in robot.fourbar_indices])
+        names = [robot.actuator_names[k] for k in robot.fourbar_indices]
+        super().__init__("fourbar_toggle_margin", robot, plan, layout, robot.toggle_cosine_expression, -limits, limits, names, "linkage (toggle margin)")

@@ -10,7 +10,7 @@ import scipy.sparse as sp
 from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.problem.inequalities import ActuatorStroke, DesignBounds, JointLimits
+from comorph.problem.inequalities import ActuatorStroke, DesignBounds, FourBarToggleMargin, JointLimits, ServoRange
 from comorph.problem.layout import VariableLayout
 from comorph.problem.residuals import EndEffectorTracking, EquationOfMotion
 from comorph.problem.sets import ConstraintSet
@@ -67,18 +67,38 @@ class CoDesignProblem:
         self.tracking = EndEffectorTracking(robot, plan, self.layout)
         self.stroke = ActuatorStroke(robot, plan, self.layout)
         self.equalities = StackedSets((self.equation_of_motion, self.tracking), self.layout.size)
-        self.inequalities = StackedSets((JointLimits(robot, self.layout), self.stroke, DesignBounds(robot, self.layout)), self.layout.size)
+        inequalities = [JointLimits(robot, self.layout), self.stroke, DesignBounds(robot, self.layout)]
+        if robot.fourbar_indices:
+            inequalities += [ServoRange(robot, plan, self.layout), FourBarToggleMargin(robot, plan, self.layout)]
+        self.inequalities = StackedSets(tuple(inequalities), self.layout.size)
 
     # ---- evaluation -------------------------------------------------------------------
 
     def constraint_error(self, x: np.ndarray) -> float:
-        """E = sum of squared equality residuals (paper eq. 24, with w = |r|^2)."""
-        return float(np.sum(self.equalities.calc(x) ** 2))
+        """E = sum of squared equality residuals (paper eq. 24, with w = |r|^2); inf if undefined
+        (for example a four-bar that cannot close)."""
+        error = float(np.sum(self.equalities.calc(x) ** 2))
+        return error if np.isfinite(error) else float("inf")
 
     def inequality_violation(self, x: np.ndarray) -> float:
-        """Largest violation of any inequality (0 when all hold)."""
+        """Largest violation of any inequality (0 when all hold; inf if one is undefined)."""
         g = self.inequalities.calc(x)
+        if not np.all(np.isfinite(g)):
+            return float("inf")
         return float(max(0.0, -g.min(initial=0.0)))
+
+    def tightest_inequality(self, x: np.ndarray) -> str:
+        """The inequality closest to (or furthest past) its bound, in words, for messages."""
+        g = self.inequalities.calc(x)
+        if g.size == 0:
+            return "no inequality"
+        row = int(np.argmin(np.where(np.isfinite(g), g, -np.inf)))
+        margin = "undefined (the linkage cannot close)" if not np.isfinite(g[row]) else f"{g[row]:.3g}"
+        for s in self.inequalities.sets:
+            if row < s.rows:
+                return f"{s.labels[row]} (margin {margin})"
+            row -= s.rows
+        raise AssertionError("row outside the stacked inequality sets")
 
     def peak_actuator_force(self, x: np.ndarray) -> tuple[float, int, int]:
         """(peak |tau|, frame, actuator) over the whole motion."""

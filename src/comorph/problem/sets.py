@@ -18,6 +18,7 @@ class ConstraintSet(ABC):
     name: str
     rows: int
     pattern: tuple[np.ndarray, np.ndarray]
+    labels: list[str] | None = None  # one readable name per row, for messages (inequalities)
 
     @abstractmethod
     def calc(self, x: np.ndarray) -> np.ndarray:
@@ -43,5 +44,5 @@ def block_pattern(row_index: np.ndarray, col_index: np.ndarray) -> tuple[np.ndar
 def frame_blocks(output, frames: int) -> np.ndarray:
     """A mapped CasADi output (m, frames * n) as an array (frames, m, n)."""
     dense = output.full()
-    m = dense.shape[0]
-    return dense.reshape(m, frames, -1).transpose(1, 0, 2)
+    m, columns = dense.shape
+    return dense.reshape(m, frames, columns // frames).transpose(1, 0, 2)

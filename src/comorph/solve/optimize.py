@@ -123,13 +123,15 @@ def optimize(
                 accepted = (candidate, scale * step.fraction, step.message)
                 break
             failure = StopReason.ERROR_THRESHOLD
-            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request"
+            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request: {problem.tightest_inequality(candidate)}"
             scale /= 2.0
         if accepted is None:
             return OptimizeResult(x0, x, history, failure, f"{request.description}: {message}")
         x, fraction, step_message = accepted
         if scale < 1.0:
             step_message = f"retraction failed for larger steps; took {fraction:.1%} of the requested change"
+        if fraction < 1.0:
+            step_message += f"; limited by {problem.tightest_inequality(x)}"
         record = point_record(problem, x, iteration, request.description, fraction, step_message, timings)
         history.append(record)
         if on_iteration is not None:
