@@ -1,6 +1,6 @@
-"""Median time of one Algorithm-1 iteration on the bundled manipulator, split by part.
+"""Median time of one Algorithm-1 iteration on a bundled example, split by part.
 
-    python benchmarks/iteration_timing.py [--iterations 200]
+    python benchmarks/iteration_timing.py [--iterations 200] [--spec examples/fourbar_arm/spec.yaml]
 
 Prints the symbolic set-up time (spec to CasADi functions), the initial-motion time (IK and
 forces), and per iteration the median Jacobian, QP and retraction times with their shares,
@@ -17,6 +17,10 @@ import numpy as np
 
 import comorph
 from comorph.examples import bundled_spec
+
+
+# Seconds per iteration the paper reported (Table 1) on its own machine, for context only.
+PAPER_SECONDS_PER_ITERATION = {"manipulator_linear": 0.8, "fourbar_arm": 1.5}
 
 
 def main() -> None:
@@ -48,7 +52,9 @@ def main() -> None:
     print(f"symbolic set-up: {setup * 1e3:.1f} ms   initial motion (IK + forces): {initial * 1e3:.1f} ms")
     print(f"{n} iterations in {total:.3f} s ({total / n * 1e3:.2f} ms per iteration including strategy and bookkeeping)")
     median = np.median(per_iteration)
-    print(f"median iteration: {median * 1e3:.2f} ms  (the paper reported 800 ms on its own 3.4 GHz core; not a same-machine ratio)")
+    paper = PAPER_SECONDS_PER_ITERATION.get(spec.name)
+    context = f"  (the paper reported {paper * 1e3:.0f} ms on its own 3.4 GHz core; not a same-machine ratio)" if paper else ""
+    print(f"median iteration: {median * 1e3:.2f} ms{context}")
     for name, values in parts.items():
         print(f"  {name:<11} median {np.median(values) * 1e3:6.2f} ms  ({np.median(values) / median:5.1%} of the iteration)")
 

@@ -44,7 +44,16 @@ def point_summary(problem: CoDesignProblem, x: np.ndarray) -> dict:
         "q": problem.layout.q(x).tolist(),
         "tau": problem.layout.tau(x).tolist(),
         "actuator_lengths": problem.stroke.lengths(x).tolist(),
+        "servo_angles": [problem.robot.servo_angles(q, problem.layout.design(x)).full().ravel().tolist() for q in problem.layout.q(x)],
+        "loop_closure_error": loop_closure_error(problem, x),
     }
+
+
+def loop_closure_error(problem: CoDesignProblem, x: np.ndarray) -> float:
+    """Largest |closure residual| of any four-bar at any frame (0 without four-bars)."""
+    design = problem.layout.design(x)
+    residuals = [np.abs(problem.robot.loop_closure_residuals(q, design).full()).max(initial=0.0) for q in problem.layout.q(x)]
+    return float(max(residuals, default=0.0))
 
 
 def design_spec(spec: Spec, problem: CoDesignProblem, x: np.ndarray) -> dict:
