@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
 from comorph.errors import SpecError, SpecWarning
 
@@ -67,8 +67,19 @@ class LinkSpec(_Strict):
 
 
 class BaseSpec(_Strict):
+    """The root of the tree: fixed to the world, or a free-floating body (a box centred on its frame).
+
+    A floating base adds six unactuated coordinates in front of the joints: position x, y, z
+    (m) and yaw, pitch, roll (rad, Z-Y-X), so velocities stay plain differences of q."""
+
     name: str = "base"
-    type: Literal["fixed"] = "fixed"
+    type: Literal["fixed", "floating"] = "fixed"
+    length: float | None = None  # floating: box size along x, y, z (m)
+    width: float | None = None
+    height: float | None = None
+    mass: float | None = None  # floating: kg (the box's inertia follows from its size)
+    pitch_limit_deg: float = 80.0  # floating: keeps the Z-Y-X angles away from their singularity
+    optimize_trajectory: bool = False  # floating: let the base move off its planned trajectory
 
 
 class PayloadSpec(_Strict):
@@ -131,11 +142,38 @@ class FourBarActuatorSpec(_Strict):
 ActuatorSpec = Annotated[Union[RotaryActuatorSpec, LinearActuatorSpec, FourBarActuatorSpec], Field(discriminator="type")]
 
 
+class PlanScaleSpec(_Strict):
+    """Bounds of the plan scale kappa = (kx, ky, kz), which multiplies every planned position."""
+
+    lower: Vector3 = (1.0, 1.0, 1.0)
+    upper: Vector3 = (1.0, 1.0, 1.0)
+
+
+class GaitSpec(_Strict):
+    """A periodic gait made by comorph.plan.gaits: base and foot trajectories and the contact schedule."""
+
+    type: Literal["walk", "trot"]
+    step_length: float  # m, base travel per cycle
+    swing_height: float  # m
+    base_height: float  # m, height of the base frame
+    footholds: dict[str, tuple[float, float]]  # end effector -> nominal (x, y) under the base frame
+    order: list[str] | None = None  # walk: swing order of the feet (default: the footholds' order)
+    sway: float = 0.0  # m, sideways body sway toward the support side (walk)
+
+
 class TaskSpec(_Strict):
     frames: int = Field(ge=3)
     duration: float
-    targets: dict[str, list[Vector3]]  # end-effector name -> one world position per frame
+    targets: dict[str, list[Vector3]] = {}  # end-effector name -> one world position per frame
     initial_pose_deg: list[float] | None = None  # IK seed at the first frame, one angle per joint
+    base_position: list[Vector3] | None = None  # floating base: planned position per frame (m)
+    base_rpy_deg: list[Vector3] | None = None  # floating base: planned roll, pitch, yaw per frame
+    contacts: dict[str, list[int]] = {}  # end effector -> 1 (stance) or 0 (swing) per frame
+    friction_coefficient: float = 0.8
+    cyclic: bool = False  # first and last frames coincide in joint space; differences wrap around
+    plan_scale: PlanScaleSpec | None = None
+    gait: GaitSpec | None = None  # generate targets, base trajectory and contacts
+    plan_file: str | None = None  # read them from a CSV or YAML file (path relative to the spec)
 
 
 class Spec(_Strict):
@@ -148,6 +186,11 @@ class Spec(_Strict):
     end_effectors: list[EndEffectorSpec] = []
     actuators: list[ActuatorSpec]
     task: TaskSpec
+    _directory: Path | None = PrivateAttr(default=None)  # where the spec file is, for relative paths
+
+    @property
+    def directory(self) -> Path | None:
+        return self._directory
 
 
 def _format_location(loc: tuple) -> str:
@@ -191,7 +234,9 @@ def load_spec(path: str | Path) -> Spec:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise SpecError(str(path), f"is not valid YAML{where}", "fix the YAML syntax") from None
-    return parse_spec(data, source=str(path))
+    spec = parse_spec(data, source=str(path))
+    spec._directory = path.resolve().parent
+    return spec
 
 
 def check_spec(spec: Spec) -> None:
@@ -303,6 +348,45 @@ def check_spec(spec: Spec) -> None:
                     break
     if task.initial_pose_deg is not None and len(task.initial_pose_deg) != len(spec.links):
         raise SpecError("task.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
+    _check_legged(spec, ee_names)
+
+
+def _check_legged(spec: Spec, ee_names: list[str]) -> None:
+    base, task = spec.base, spec.task
+    if base.type == "floating":
+        for field in ("length", "width", "height", "mass"):
+            value = getattr(base, field)
+            if value is None or value <= 0:
+                raise SpecError(f"base.{field}", "a floating base needs a positive value", "give the body's size in m and mass in kg")
+        if not 0 < base.pitch_limit_deg < 90:
+            raise SpecError("base.pitch_limit_deg", f"{base.pitch_limit_deg} is not in (0, 90)", "use e.g. 80")
+        if task.gait is None and task.plan_file is None and task.base_position is None:
+            raise SpecError("task.base_position", "a floating base needs a planned base trajectory", "give base_position (and base_rpy_deg), a gait or a plan_file")
+    elif task.base_position is not None or task.base_rpy_deg is not None:
+        raise SpecError("task.base_position", "is only for a floating base", "remove it or set base.type: floating")
+    for field in ("base_position", "base_rpy_deg"):
+        rows = getattr(task, field)
+        if rows is not None and len(rows) != task.frames:
+            raise SpecError(f"task.{field}", f"has {len(rows)} rows for {task.frames} frames", "give one row per frame")
+    for name, schedule in task.contacts.items():
+        if name not in ee_names:
+            raise SpecError(f"task.contacts.{name}", "names an unknown end effector", f"use one of {ee_names}")
+        if len(schedule) != task.frames or any(v not in (0, 1) for v in schedule):
+            raise SpecError(f"task.contacts.{name}", f"needs {task.frames} entries of 0 (swing) or 1 (stance)", "give one per frame")
+    if task.friction_coefficient <= 0:
+        raise SpecError("task.friction_coefficient", f"must be positive (got {task.friction_coefficient})", "use e.g. 0.8")
+    if task.plan_scale is not None and any(lo > hi or lo <= 0 for lo, hi in zip(task.plan_scale.lower, task.plan_scale.upper)):
+        raise SpecError("task.plan_scale", "needs 0 < lower <= upper for each axis", "fix the bounds")
+    if task.gait is not None:
+        if task.gait.step_length < 0 or task.gait.swing_height <= 0 or task.gait.base_height <= 0:
+            raise SpecError("task.gait", "needs step_length >= 0, swing_height > 0 and base_height > 0", "fix the gait (m)")
+        for name in task.gait.footholds:
+            if name not in ee_names:
+                raise SpecError(f"task.gait.footholds.{name}", "names an unknown end effector", f"use one of {ee_names}")
+        if task.gait.order is not None and sorted(task.gait.order) != sorted(task.gait.footholds):
+            raise SpecError("task.gait.order", "must list every foot of footholds once", "fix the swing order")
+    if sum(x is not None for x in (task.gait, task.plan_file)) > 1:
+        raise SpecError("task.gait", "a task takes either a gait or a plan_file", "remove one")
 
 
 def _check_fourbar(spec: Spec, act: FourBarActuatorSpec, where: str, joint_names, scalar, point) -> None:

@@ -32,7 +32,7 @@ class DesignParameter:
 class Actuator:
     name: str
     kind: str  # "rotary", "linear" or "fourbar"
-    joint_index: int | None = None  # rotary and fourbar: the joint it drives
+    joint_index: int | None = None  # rotary and fourbar: the coordinate of q it drives
     length_lower: float | None = None  # linear: body length
     length_upper: float | None = None  # linear: body length + stroke
     servo_lower: float | None = None  # fourbar: servo angle range (rad)
@@ -54,16 +54,25 @@ class Robot:
         self.parameter_names = [p.name for p in self.parameters]
         self.link_names = [link.name for link in spec.links]
         self.joint_names = [link.joint.name for link in spec.links]
-        self.nq = len(spec.links)
+        self.floating = spec.base.type == "floating"
+        # A floating base puts six unactuated coordinates in front of the joints:
+        # x, y, z (m) then yaw, pitch, roll (rad, R_WB = Rz Ry Rx).
+        self.n_base = 6 if self.floating else 0
+        self.nq = self.n_base + len(spec.links)
         self.nv = self.nq
         self.np = len(self.parameters)
         self.gravity = np.array(spec.gravity, dtype=float)
         self.parent = [-1 if l.parent == spec.base.name else self.link_names.index(l.parent) for l in spec.links]
         self.joint_axis = [np.array(l.joint.axis) / np.linalg.norm(l.joint.axis) for l in spec.links]
-        self.joint_lower = np.deg2rad([l.joint.lower_deg for l in spec.links])
-        self.joint_upper = np.deg2rad([l.joint.upper_deg for l in spec.links])
+        self.coordinate_names = (BASE_COORDINATES if self.floating else []) + self.joint_names
+        # Bounds of every coordinate of q (base first); joint_index(i) is link i's position in q.
+        pitch = np.deg2rad(spec.base.pitch_limit_deg)
+        base_lower = [-np.inf] * 4 + [-pitch, -np.inf] if self.floating else []
+        base_upper = [np.inf] * 4 + [pitch, np.inf] if self.floating else []
+        self.joint_lower = np.array(base_lower + list(np.deg2rad([l.joint.lower_deg for l in spec.links])))
+        self.joint_upper = np.array(base_upper + list(np.deg2rad([l.joint.upper_deg for l in spec.links])))
         self.end_effector_names = [ee.name for ee in spec.end_effectors]
-        self.actuators = [_actuator(a, self.joint_names) for a in spec.actuators]
+        self.actuators = [_actuator(a, self.joint_names, self.n_base) for a in spec.actuators]
         self.actuator_names = [a.name for a in self.actuators]
         self.na = len(self.actuators)
         self.linear_actuator_indices = [k for k, a in enumerate(self.actuators) if a.kind == "linear"]
@@ -75,6 +84,41 @@ class Robot:
         self.p = ca.SX.sym("p", self.np)
 
     # ---- symbolic building blocks -------------------------------------------------
+
+    def joint_coordinate(self, link_index: int) -> ca.SX:
+        return self.q[self.n_base + link_index]
+
+    @cached_property
+    def base_pose(self) -> tuple[ca.SX, ca.SX]:
+        """(R_WB, p_WB) of the base frame: identity for a fixed base."""
+        if not self.floating:
+            return ca.SX.eye(3), ca.SX.zeros(3)
+        yaw, pitch, roll = self.q[3], self.q[4], self.q[5]
+        R = rotation_about_axis(np.array([0.0, 0, 1]), yaw) @ rotation_about_axis(np.array([0.0, 1, 0]), pitch) @ rotation_about_axis(np.array([1.0, 0, 0]), roll)
+        return R, self.q[0:3]
+
+    @cached_property
+    def _base_motion(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        """Base angular velocity, angular acceleration and linear acceleration of its origin, in
+        base coordinates, and B = d(omega)/d(angle rates), from q and its derivatives."""
+        R, _ = self.base_pose
+        angles, rates, accelerations = self.q[3:6], self.qd[3:6], self.qdd[3:6]
+        R_dot = ca.reshape(ca.jacobian(ca.vec(R), angles) @ rates, 3, 3)
+        spin = R.T @ R_dot
+        omega = ca.vertcat(spin[2, 1], spin[0, 2], spin[1, 0])
+        alpha = ca.jacobian(omega, ca.vertcat(angles, rates)) @ ca.vertcat(rates, accelerations)
+        acceleration = R.T @ (self.qdd[0:3] - ca.DM(self.gravity))
+        return omega, alpha, acceleration, ca.jacobian(omega, rates)
+
+    @cached_property
+    def base_mass_properties(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(mass, first moment, inertia about the base origin) of a floating base body with payloads."""
+        base = self.spec.base
+        bodies = [(ca.SX(base.mass), ca.SX.zeros(3), box_inertia_about_com(ca.SX(base.mass), base.length, base.width, base.height))]
+        for payload in self.spec.payloads:
+            if payload.link == base.name:
+                bodies.append((ca.SX(payload.mass), self.local_point(base.name, payload.anchor, payload.offset), ca.SX.zeros(3, 3)))
+        return inertia_about_origin(bodies)
 
     def scalar(self, value) -> ca.SX:
         """A spec scalar as SX: a number, or the design parameter it names."""
@@ -100,9 +144,9 @@ class Robot:
         poses = []
         for i, link in enumerate(self.spec.links):
             origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
-            rotation = rotation_about_axis(self.joint_axis[i], self.q[i])
+            rotation = rotation_about_axis(self.joint_axis[i], self.joint_coordinate(i))
             if self.parent[i] < 0:
-                R_WP, p_WP = ca.SX.eye(3), ca.SX.zeros(3)
+                R_WP, p_WP = self.base_pose
             else:
                 R_WP, p_WP = poses[self.parent[i]]
             poses.append((R_WP @ rotation, p_WP + R_WP @ origin))
@@ -111,8 +155,9 @@ class Robot:
     def point_in_world(self, link_name: str, anchor: str, offset) -> ca.SX:
         p_LA = self.local_point(link_name, anchor, offset)
         if link_name == self.spec.base.name:
-            return p_LA
-        R_WL, p_WL = self._link_poses[self.link_names.index(link_name)]
+            R_WL, p_WL = self.base_pose
+        else:
+            R_WL, p_WL = self._link_poses[self.link_names.index(link_name)]
         return p_WL + R_WL @ p_LA
 
     def _attachment_in_world(self, point: PointSpec) -> ca.SX:
@@ -134,38 +179,55 @@ class Robot:
         return props
 
     def _inverse_dynamics_expression(self) -> ca.SX:
-        """Recursive Newton-Euler in link coordinates; gravity enters as a base acceleration."""
-        n = self.nq
+        """Recursive Newton-Euler in link coordinates; gravity enters as a base acceleration.
+
+        A floating base is the root body: its velocity and acceleration come from the six base
+        coordinates, and its wrench maps back to them by virtual work (force in world for x, y,
+        z; B^T times the moment for the Z-Y-X angles)."""
+        n = len(self.spec.links)
+        if self.floating:
+            base_omega, base_alpha, base_acceleration, rate_map = self._base_motion
+        else:
+            base_omega, base_alpha, base_acceleration = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX(-self.gravity)
         omega, domega, dv, R_PL, r_PL = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
         for i, link in enumerate(self.spec.links):
-            R_PL[i] = rotation_about_axis(self.joint_axis[i], self.q[i])
+            R_PL[i] = rotation_about_axis(self.joint_axis[i], self.joint_coordinate(i))
             r_PL[i] = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
             axis = ca.DM(self.joint_axis[i])
+            qd, qdd = self.qd[self.n_base + i], self.qdd[self.n_base + i]
             if self.parent[i] < 0:
-                w_P, dw_P, dv_P = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX(-self.gravity)
+                w_P, dw_P, dv_P = base_omega, base_alpha, base_acceleration
             else:
                 j = self.parent[i]
                 w_P, dw_P, dv_P = omega[j], domega[j], dv[j]
             E = R_PL[i].T
-            omega[i] = E @ w_P + axis * self.qd[i]
-            domega[i] = E @ dw_P + axis * self.qdd[i] + ca.cross(omega[i], axis * self.qd[i])
+            omega[i] = E @ w_P + axis * qd
+            domega[i] = E @ dw_P + axis * qdd + ca.cross(omega[i], axis * qd)
             dv[i] = E @ (dv_P + ca.cross(dw_P, r_PL[i]) + ca.cross(w_P, ca.cross(w_P, r_PL[i])))
-        force = [None] * n
-        moment = [None] * n
-        for i in range(n):
-            mass, h, inertia = self.link_mass_properties[i]
-            w, dw = omega[i], domega[i]
-            force[i] = mass * dv[i] + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h))
-            moment[i] = inertia @ dw + ca.cross(w, inertia @ w) + ca.cross(h, dv[i])
+
+        def body_wrench(mass_properties, w, dw, a):
+            mass, h, inertia = mass_properties
+            force = mass * a + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h))
+            moment = inertia @ dw + ca.cross(w, inertia @ w) + ca.cross(h, a)
+            return force, moment
+
+        wrenches = [body_wrench(self.link_mass_properties[i], omega[i], domega[i], dv[i]) for i in range(n)]
+        force, moment = [w[0] for w in wrenches], [w[1] for w in wrenches]
+        base_force, base_moment = body_wrench(self.base_mass_properties, base_omega, base_alpha, base_acceleration) if self.floating else (ca.SX.zeros(3), ca.SX.zeros(3))
         tau = [None] * n
         for i in reversed(range(n)):
             tau[i] = ca.dot(ca.DM(self.joint_axis[i]), moment[i])
+            f_P = R_PL[i] @ force[i]
+            n_P = R_PL[i] @ moment[i] + ca.cross(r_PL[i], f_P)
             j = self.parent[i]
             if j >= 0:
-                f_P = R_PL[i] @ force[i]
-                force[j] = force[j] + f_P
-                moment[j] = moment[j] + R_PL[i] @ moment[i] + ca.cross(r_PL[i], f_P)
-        return ca.vertcat(*tau)
+                force[j], moment[j] = force[j] + f_P, moment[j] + n_P
+            else:
+                base_force, base_moment = base_force + f_P, base_moment + n_P
+        if not self.floating:
+            return ca.vertcat(*tau)
+        R_WB, _ = self.base_pose
+        return ca.vertcat(R_WB @ base_force, rate_map.T @ base_moment, *tau)
 
     # ---- numeric functions ----------------------------------------------------------
 
@@ -220,7 +282,7 @@ class Robot:
             link = self.spec.links[j]
             servo = self.local_point(spec.servo.link, spec.servo.anchor, spec.servo.offset)
             origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
-            rotation = rotation_about_axis(self.joint_axis[j], self.q[j])
+            rotation = rotation_about_axis(self.joint_axis[j], self.joint_coordinate(j))
             rocker = origin + rotation @ self.local_point(link.name, spec.rocker.anchor, spec.rocker.offset)
             crank, coupler = self.scalar(spec.crank_length), self.scalar(spec.coupler_length)
             angle, cosine = servo_angle(servo, rocker, crank, coupler, self.joint_axis[j], spec.branch)
@@ -259,7 +321,7 @@ class Robot:
         for k, loop in zip(self.fourbar_indices, self._fourbar_loops):
             link = self.spec.links[loop["joint"]]
             if link.parent == self.spec.base.name:
-                R_WA, p_WA = ca.SX.eye(3), ca.SX.zeros(3)
+                R_WA, p_WA = self.base_pose
             else:
                 R_WA, p_WA = self._link_poses[self.link_names.index(link.parent)]
             origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
@@ -318,19 +380,25 @@ class Robot:
         return np.array([p.upper for p in self.parameters])
 
     def total_mass(self, design: np.ndarray) -> float:
-        return float(np.sum(self.mass_properties(design).full()[:, 0]))
+        links = float(np.sum(self.mass_properties(design).full()[:, 0]))
+        if self.floating:
+            links += float(ca.Function("m", [self.p], [self.base_mass_properties[0]])(design))
+        return links
 
 
-def _actuator(spec, joint_names: list[str]) -> Actuator:
+BASE_COORDINATES = ["base_x", "base_y", "base_z", "base_yaw", "base_pitch", "base_roll"]
+
+
+def _actuator(spec, joint_names: list[str], n_base: int) -> Actuator:
     if isinstance(spec, LinearActuatorSpec):
         return Actuator(spec.name, "linear", length_lower=spec.body_length, length_upper=spec.body_length + spec.stroke)
     if isinstance(spec, FourBarActuatorSpec):
         return Actuator(
-            spec.name, "fourbar", joint_index=joint_names.index(spec.joint),
+            spec.name, "fourbar", joint_index=n_base + joint_names.index(spec.joint),
             servo_lower=float(np.deg2rad(spec.servo_lower_deg)), servo_upper=float(np.deg2rad(spec.servo_upper_deg)),
             toggle_cosine=float(np.cos(np.deg2rad(spec.toggle_margin_deg))),
         )
-    return Actuator(spec.name, "rotary", joint_index=joint_names.index(spec.joint))
+    return Actuator(spec.name, "rotary", joint_index=n_base + joint_names.index(spec.joint))
 
 
 def _collect_parameters(spec: Spec) -> list[DesignParameter]:

@@ -36,7 +36,7 @@ class JointLimits(_Bounds):
     name = "joint_limits"
 
     def __init__(self, robot: Robot, layout: VariableLayout):
-        names = np.array([[f"{joint} at frame {f}" for joint in robot.joint_names] for f in range(layout.frames)])
+        names = np.array([[f"{joint} at frame {f}" for joint in robot.coordinate_names] for f in range(layout.frames)])
         super().__init__(layout.q_index, robot.joint_lower, robot.joint_upper, names)
 
 
@@ -122,3 +122,37 @@ class FourBarToggleMargin(PerFrameBounds):
         limits = np.array([robot.actuators[k].toggle_cosine for k in robot.fourbar_indices])
         names = [robot.actuator_names[k] for k in robot.fourbar_indices]
         super().__init__("fourbar_toggle_margin", robot, plan, layout, robot.toggle_cosine_expression, -limits, limits, names, "linkage (toggle margin)")
+
+
+class FrictionPyramid(ConstraintSet):
+    """Every stance contact force inside its linearised friction pyramid, normal force >= 0."""
+
+    name = "friction_pyramid"
+
+    def __init__(self, plan: MotionPlan, layout: VariableLayout):
+        from comorph.problem.forces import friction_pyramid
+
+        index = layout.contact_force_index[layout.stance]  # (n_stance, 3)
+        G = friction_pyramid(plan.friction_coefficient)
+        self.index = index
+        self.G = G
+        self.rows = 5 * len(index)
+        rows = np.arange(self.rows).reshape(len(index), 5)
+        self.pattern = block_pattern(rows, index)
+        self._entries = np.broadcast_to(G, (len(index), 5, 3)).ravel()
+        frames, contacts = np.nonzero(layout.stance)
+        names = plan.contact_names
+        self.labels = [f"{names[c]} contact force at frame {f} ({side})" for f, c in zip(frames, contacts) for side in ("normal >= 0", "-x friction", "+x friction", "-y friction", "+y friction")]
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,kj->ki", self.G, x[self.index]).ravel()
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.calc(x), self._entries
+
+
+class PlanScaleBounds(_Bounds):
+    name = "plan_scale_bounds"
+
+    def __init__(self, plan: MotionPlan, layout: VariableLayout):
+        super().__init__(layout.plan_scale_index, plan.plan_scale_lower, plan.plan_scale_upper, np.array(["kappa_x", "kappa_y", "kappa_z"]))

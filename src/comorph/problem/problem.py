@@ -10,9 +10,10 @@ import scipy.sparse as sp
 from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.problem.inequalities import ActuatorStroke, DesignBounds, FourBarToggleMargin, JointLimits, ServoRange
+from comorph.problem.forces import solve_forces
+from comorph.problem.inequalities import ActuatorStroke, DesignBounds, FourBarToggleMargin, FrictionPyramid, JointLimits, PlanScaleBounds, ServoRange
 from comorph.problem.layout import VariableLayout
-from comorph.problem.residuals import EndEffectorTracking, EquationOfMotion
+from comorph.problem.residuals import BaseTracking, CyclicMotion, EndEffectorTracking, EquationOfMotion
 from comorph.problem.sets import ConstraintSet
 
 
@@ -62,14 +63,26 @@ class CoDesignProblem:
     def __init__(self, robot: Robot, plan: MotionPlan):
         self.robot = robot
         self.plan = plan
-        self.layout = VariableLayout(robot.np, plan.frames, robot.nq, robot.na)
+        _check_contacts(robot, plan)
+        self.layout = VariableLayout(robot.np, plan.frames, robot.nq, robot.na, plan.stance(), plan.has_plan_scale)
         self.equation_of_motion = EquationOfMotion(robot, plan, self.layout)
         self.tracking = EndEffectorTracking(robot, plan, self.layout)
         self.stroke = ActuatorStroke(robot, plan, self.layout)
-        self.equalities = StackedSets((self.equation_of_motion, self.tracking), self.layout.size)
+        # Kinematic sets: residuals of q alone at each frame, which the retraction solves for q.
+        self.kinematic_sets = [self.tracking]
+        if robot.floating and not robot.spec.base.optimize_trajectory:
+            self.kinematic_sets.append(BaseTracking(robot, plan, self.layout))
+        equalities = [self.equation_of_motion, *self.kinematic_sets]
+        if plan.cyclic:
+            equalities.append(CyclicMotion(robot, plan, self.layout))
+        self.equalities = StackedSets(tuple(equalities), self.layout.size)
         inequalities = [JointLimits(robot, self.layout), self.stroke, DesignBounds(robot, self.layout)]
         if robot.fourbar_indices:
             inequalities += [ServoRange(robot, plan, self.layout), FourBarToggleMargin(robot, plan, self.layout)]
+        if self.layout.n_contacts:
+            inequalities.append(FrictionPyramid(plan, self.layout))
+        if plan.has_plan_scale:
+            inequalities.append(PlanScaleBounds(plan, self.layout))
         self.inequalities = StackedSets(tuple(inequalities), self.layout.size)
 
     # ---- evaluation -------------------------------------------------------------------
@@ -116,14 +129,28 @@ class CoDesignProblem:
     # ---- the starting point ---------------------------------------------------------------
 
     def initial_guess(self) -> np.ndarray:
-        """x0: the spec's design, joint positions by IK at every frame, forces by least squares."""
+        """x0: the spec's design, joint positions by IK at every frame, forces from the equation of
+        motion (least squares; with contacts a small QP per frame inside the friction cones)."""
         design = self.robot.design_values
         q = inverse_kinematics(self.robot, self.plan, design)
         x = self.layout.pack(design, q, np.zeros((self.plan.frames, self.robot.na)))
         return self.with_forces(x)
 
     def with_forces(self, x: np.ndarray) -> np.ndarray:
-        """x with its actuator forces re-solved from the equation of motion (paper eq. 28)."""
-        x = x.copy()
-        x[self.layout.tau_index] = self.equation_of_motion.least_squares_forces(x)
-        return x
+        """x with its actuator and contact forces re-solved from the equation of motion (paper eq. 28)."""
+        tau, forces = solve_forces(self, x)
+        return self.layout.pack(self.layout.design(x), self.layout.q(x), tau, forces, self.layout.kappa(x))
+
+    def peak_contact_force(self, x: np.ndarray) -> float:
+        forces = self.layout.contact_forces(x)
+        return float(np.linalg.norm(forces, axis=-1).max(initial=0.0))
+
+
+def _check_contacts(robot: Robot, plan: MotionPlan) -> None:
+    from comorph.errors import SpecError
+
+    for name in plan.contacts:
+        if name not in robot.end_effector_names:
+            raise SpecError(f"task.contacts.{name}", "names an unknown end effector", f"use one of {robot.end_effector_names}")
+    if robot.floating and plan.base_position is None:
+        raise SpecError("task.base_position", "a floating base needs a planned base trajectory", "give base_position, a gait or a plan_file")

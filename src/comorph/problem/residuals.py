@@ -1,4 +1,4 @@
-"""Equality residual sets r(x) = 0: the equation of motion and end-effector tracking."""
+"""Equality residual sets r(x) = 0: the equation of motion, tracking of the plan, cyclic motion."""
 
 from __future__ import annotations
 
@@ -12,8 +12,14 @@ from comorph.problem.layout import VariableLayout
 from comorph.problem.sets import ConstraintSet, block_pattern, frame_blocks
 
 
+def contact_point_rows(robot: Robot, plan: MotionPlan) -> list[int]:
+    """Rows of robot.end_effector_expression that are the contact points, in plan.contact_names order."""
+    return [3 * robot.end_effector_names.index(name) + a for name in plan.contact_names for a in range(3)]
+
+
 class EquationOfMotion(ConstraintSet):
-    """M(q,p) qdd + c(q,qd,p) - R(q,p) tau at every frame (paper eq. 5), qd and qdd by finite differences."""
+    """M(q,p) qdd + c(q,qd,p) - R(q,p) tau - sum_j J_j(q,p)^T f_j at every frame (paper eq. 5),
+    with qd and qdd finite differences of q and f_j the contact forces of the feet in stance."""
 
     name = "equation_of_motion"
 
@@ -22,21 +28,32 @@ class EquationOfMotion(ConstraintSet):
         self.frames = plan.frames
         self.nv = robot.nv
         self.rows = plan.frames * robot.nv
-        self.stencil, self.velocity_weights, self.acceleration_weights = finite_difference_stencils(plan.frames, plan.dt)
+        self.stencil, self.velocity_weights, self.acceleration_weights = finite_difference_stencils(plan.frames, plan.dt, plan.cyclic)
+        width = self.stencil.shape[1]
         q, qd, qdd, p = robot.q, robot.qd, robot.qdd, robot.p
         tau = ca.SX.sym("tau", robot.na)
+        n_contacts = layout.n_contacts
+        forces = ca.SX.sym("f", 3 * n_contacts)
         residual = robot.inverse_dynamics(q, qd, qdd, p) - robot.moment_arms(q, p) @ tau
-        blocks = [ca.densify(ca.jacobian(residual, v)) for v in (q, qd, qdd, tau, p)]
-        self._value = ca.Function("eom", [q, qd, qdd, tau, p], [residual]).map(plan.frames)
-        self._diff = ca.Function("eom_diff", [q, qd, qdd, tau, p], [residual, *blocks]).map(plan.frames)
-        # Whether frame i's own q appears at stencil slot s (adds the dr/dq block there).
-        self._is_own_frame = (self.stencil == np.arange(plan.frames)[:, None]).astype(float)
+        if n_contacts:
+            contact_points = robot.end_effector_expression[contact_point_rows(robot, plan)]
+            residual = residual - ca.jacobian(contact_points, q).T @ forces
+        blocks = [ca.densify(ca.jacobian(residual, v)) for v in (q, qd, qdd, tau, forces, p)]
+        self._value = ca.Function("eom", [q, qd, qdd, tau, forces, p], [residual]).map(plan.frames)
+        self._diff = ca.Function("eom_diff", [q, qd, qdd, tau, forces, p], [residual, *blocks]).map(plan.frames)
+        # Frame i's own q is the first slot of its stencil: that slot also gets the dr/dq block.
+        self._is_own_frame = np.zeros(self.stencil.shape)
+        self._is_own_frame[:, 0] = 1.0
 
         rows = np.arange(self.rows).reshape(plan.frames, robot.nv)
-        q_cols = layout.q_index[self.stencil]  # (frames, 3, nq)
+        q_cols = layout.q_index[self.stencil]  # (frames, width, nq)
+        force_index = layout.contact_force_index  # (frames, contacts, 3)
+        stance = layout.stance
+        force_rows = np.broadcast_to(rows[:, None, :], (plan.frames, n_contacts, robot.nv))[stance] if n_contacts else np.zeros((0, robot.nv), int)
         parts = [
-            block_pattern(np.broadcast_to(rows[:, None, :], (plan.frames, 3, robot.nv)), q_cols),
+            block_pattern(np.broadcast_to(rows[:, None, :], (plan.frames, width, robot.nv)), q_cols),
             block_pattern(rows, layout.tau_index),
+            block_pattern(force_rows, force_index[stance]) if n_contacts else (np.zeros(0, int), np.zeros(0, int)),
             block_pattern(rows, np.broadcast_to(layout.design_index, (plan.frames, layout.n_design))),
         ]
         self.pattern = (np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts]))
@@ -44,14 +61,15 @@ class EquationOfMotion(ConstraintSet):
     def motion_derivatives(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd), each (frames, nq)."""
         q = self.layout.q(x)
-        window = q[self.stencil]  # (frames, 3, nq)
+        window = q[self.stencil]  # (frames, width, nq)
         qd = np.einsum("fs,fsj->fj", self.velocity_weights, window)
         qdd = np.einsum("fs,fsj->fj", self.acceleration_weights, window)
         return q, qd, qdd
 
     def _inputs(self, x: np.ndarray):
         q, qd, qdd = self.motion_derivatives(x)
-        return q.T, qd.T, qdd.T, self.layout.tau(x).T, self.layout.design(x)
+        forces = self.layout.contact_forces(x).reshape(self.frames, -1)
+        return q.T, qd.T, qdd.T, self.layout.tau(x).T, forces.T, self.layout.design(x)
 
     def calc(self, x: np.ndarray) -> np.ndarray:
         return self._value(*self._inputs(x)).full().T.ravel()
@@ -59,33 +77,25 @@ class EquationOfMotion(ConstraintSet):
     def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = self._diff(*self._inputs(x))
         value = out[0].full().T.ravel()
-        d_q, d_qd, d_qdd, d_tau, d_p = (frame_blocks(o, self.frames) for o in out[1:])
+        d_q, d_qd, d_qdd, d_tau, d_f, d_p = (frame_blocks(o, self.frames) for o in out[1:])
         d_stencil = (
             self._is_own_frame[:, :, None, None] * d_q[:, None]
             + self.velocity_weights[:, :, None, None] * d_qd[:, None]
             + self.acceleration_weights[:, :, None, None] * d_qdd[:, None]
         )
-        return value, np.concatenate([d_stencil.ravel(), d_tau.ravel(), d_p.ravel()])
+        n_contacts = self.layout.n_contacts
+        d_stance = d_f.reshape(self.frames, self.nv, n_contacts, 3).transpose(0, 2, 1, 3)[self.layout.stance] if n_contacts else np.zeros(0)
+        return value, np.concatenate([d_stencil.ravel(), d_tau.ravel(), d_stance.ravel(), d_p.ravel()])
 
-    def moment_arm_blocks(self, x: np.ndarray) -> np.ndarray:
-        """R at every frame, (frames, nv, na): the negated tau block of the Jacobian."""
+    def linear_in_forces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(residual (frames, nv), dr/dtau (frames, nv, na), dr/df (frames, nv, 3 * contacts)):
+        the residual is affine in the forces, so these give it exactly for any other forces."""
         out = self._diff(*self._inputs(x))
-        return -frame_blocks(out[4], self.frames)
-
-    def least_squares_forces(self, x: np.ndarray) -> np.ndarray:
-        """Actuator forces (frames, na) that best satisfy the equation of motion for x's motion.
-
-        The residual is affine in tau, so one least-squares correction from x's forces is exact;
-        starting from the current forces keeps the change minimal where R has a null space."""
-        out = self._diff(*self._inputs(x))
-        residual = out[0].full().T  # (frames, nv)
-        moment_arms = -frame_blocks(out[4], self.frames)
-        correction = np.einsum("fan,fn->fa", np.linalg.pinv(moment_arms), residual)
-        return self.layout.tau(x) + correction
+        return out[0].full().T, frame_blocks(out[4], self.frames), frame_blocks(out[5], self.frames)
 
 
 class EndEffectorTracking(ConstraintSet):
-    """e_j(q_i, p) - target_ij for every tracked end-effector coordinate and frame (paper eq. 9)."""
+    """e_j(q_i, p) - kappa * target_ij for every tracked end-effector coordinate and frame (paper eq. 9)."""
 
     name = "end_effector_tracking"
 
@@ -94,30 +104,88 @@ class EndEffectorTracking(ConstraintSet):
         self.frames = plan.frames
         self.tracked_rows = robot.movable_end_effector_rows
         self.targets = target_vector(robot, plan)[:, self.tracked_rows]  # (frames, m)
+        self.axes = self.tracked_rows % 3  # which kappa component scales each row
         m = len(self.tracked_rows)
         self.rows = plan.frames * m
         q, p = robot.q, robot.p
         position = robot.end_effector_expression[self.tracked_rows.tolist()] if m else ca.SX(0, 1)
-        self._value = ca.Function("ee", [q, p], [position]).map(plan.frames)
         self._diff = ca.Function("ee_diff", [q, p], [position, ca.densify(ca.jacobian(position, q)), ca.densify(ca.jacobian(position, p))]).map(plan.frames)
         rows = np.arange(self.rows).reshape(plan.frames, m)
         parts = [
             block_pattern(rows, layout.q_index),
             block_pattern(rows, np.broadcast_to(layout.design_index, (plan.frames, layout.n_design))),
         ]
+        if layout.plan_scale:
+            parts.append((rows.ravel(), np.broadcast_to(layout.plan_scale_index[self.axes], rows.shape).ravel()))
         self.pattern = (np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts]))
 
-    def calc(self, x: np.ndarray) -> np.ndarray:
-        position = self._value(self.layout.q(x).T, self.layout.design(x)).full().T
-        return (position - self.targets).ravel()
-
-    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        out = self._diff(self.layout.q(x).T, self.layout.design(x))
-        value = (out[0].full().T - self.targets).ravel()
-        d_q, d_p = frame_blocks(out[1], self.frames), frame_blocks(out[2], self.frames)
-        return value, np.concatenate([d_q.ravel(), d_p.ravel()])
-
-    def per_frame(self, q: np.ndarray, design: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def per_frame(self, q: np.ndarray, design: np.ndarray, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual (frames, m) and its q-Jacobian (frames, m, nq) for joint positions q (frames, nq)."""
         out = self._diff(q.T, design)
-        return out[0].full().T - self.targets, frame_blocks(out[1], self.frames)
+        return out[0].full().T - kappa[self.axes] * self.targets, frame_blocks(out[1], self.frames)
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return self.calc_diff(x)[0]
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        layout = self.layout
+        out = self._diff(layout.q(x).T, layout.design(x))
+        value = (out[0].full().T - layout.kappa(x)[self.axes] * self.targets).ravel()
+        entries = [frame_blocks(out[1], self.frames).ravel(), frame_blocks(out[2], self.frames).ravel()]
+        if layout.plan_scale:
+            entries.append(-self.targets.ravel())
+        return value, np.concatenate(entries)
+
+
+class BaseTracking(ConstraintSet):
+    """A floating base follows its planned trajectory: position kappa * planned, orientation as planned."""
+
+    name = "base_tracking"
+
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
+        self.layout = layout
+        self.frames = plan.frames
+        self.targets = np.hstack([plan.base_position, plan.base_orientation])  # (frames, 6)
+        self.rows = plan.frames * 6
+        rows = np.arange(self.rows).reshape(plan.frames, 6)
+        parts = [(rows.ravel(), layout.q_index[:, :6].ravel())]
+        if layout.plan_scale:
+            parts.append((rows[:, :3].ravel(), np.broadcast_to(layout.plan_scale_index, (plan.frames, 3)).ravel()))
+        self.pattern = (np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts]))
+        self.nq = robot.nq
+
+    def _scaled_targets(self, kappa: np.ndarray) -> np.ndarray:
+        return self.targets * np.concatenate([kappa, np.ones(3)])
+
+    def per_frame(self, q: np.ndarray, design: np.ndarray, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        jacobian = np.broadcast_to(np.eye(6, self.nq), (self.frames, 6, self.nq))
+        return q[:, :6] - self._scaled_targets(kappa), jacobian
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return (self.layout.q(x)[:, :6] - self._scaled_targets(self.layout.kappa(x))).ravel()
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        entries = [np.ones(self.rows)]
+        if self.layout.plan_scale:
+            entries.append(-self.targets[:, :3].ravel())
+        return self.calc(x), np.concatenate(entries)
+
+
+class CyclicMotion(ConstraintSet):
+    """q_1 = q_N for the joints of a cyclic plan (paper eq. 11); the base travels, so it is left out."""
+
+    name = "cyclic_motion"
+
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
+        self.layout = layout
+        joints = np.arange(robot.n_base, robot.nq)
+        self.first, self.last = layout.q_index[0, joints], layout.q_index[-1, joints]
+        self.rows = len(joints)
+        self.pattern = (np.concatenate([np.arange(self.rows)] * 2), np.concatenate([self.first, self.last]))
+        self._entries = np.concatenate([np.ones(self.rows), -np.ones(self.rows)])
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return x[self.first] - x[self.last]
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.calc(x), self._entries

@@ -28,8 +28,10 @@ class StepWeights:
     """Diagonal of S (paper section 4.4): a large weight makes a variable reluctant to change."""
 
     actuator_force: float = 0.01
+    contact_force: float = 10.0
     joint_position: float = 1.0
     design: float = 1.0
+    plan_scale: float = 1.0
 
 
 class QPSolver(Enum):
@@ -61,6 +63,8 @@ def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
     w[problem.layout.design_index] = weights.design
     w[problem.layout.q_index.ravel()] = weights.joint_position
     w[problem.layout.tau_index.ravel()] = weights.actuator_force
+    w[problem.layout.contact_force_index[problem.layout.stance].ravel()] = weights.contact_force
+    w[problem.layout.plan_scale_index] = weights.plan_scale
     return w
 
 
