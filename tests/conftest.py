@@ -13,8 +13,19 @@ MIXED_ARM = SPECS / "mixed_arm.yaml"  # four-bar, linear and rotary actuators on
 FOURBAR_ARM = bundled_spec("fourbar_arm")
 
 
-@pytest.fixture(scope="session", params=[MANIPULATOR, SPATIAL_ARM, MIXED_ARM, FOURBAR_ARM], ids=["manipulator", "spatial_arm", "mixed_arm", "fourbar_arm"])
+QUADRUPED_SERVO = bundled_spec("quadruped_servo")  # floating base, contacts, cyclic walk
+FIXED_BASE = [MANIPULATOR, SPATIAL_ARM, MIXED_ARM, FOURBAR_ARM]
+FIXED_BASE_IDS = ["manipulator", "spatial_arm", "mixed_arm", "fourbar_arm"]
+
+
+@pytest.fixture(scope="session", params=FIXED_BASE, ids=FIXED_BASE_IDS)
 def problem(request):
+    return comorph.problem_from_spec(comorph.load_spec(request.param))
+
+
+@pytest.fixture(scope="session", params=FIXED_BASE + [QUADRUPED_SERVO], ids=FIXED_BASE_IDS + ["quadruped_servo"])
+def any_problem(request):
+    """Every kind of problem, legged included (for checks that do not need a Pinocchio twin)."""
     return comorph.problem_from_spec(comorph.load_spec(request.param))
 
 
@@ -43,4 +54,6 @@ def perturbed_point(problem, rng, scale=0.05):
     x[layout.design_index] += (robot.design_upper - robot.design_lower) * rng.uniform(-0.03, 0.03, size=robot.np)
     x[layout.q_index] += rng.normal(scale=scale, size=layout.q_index.shape)
     x[layout.tau_index] += rng.normal(scale=10.0, size=layout.tau_index.shape)
+    stance = layout.contact_force_index[layout.stance].ravel()
+    x[stance] += rng.normal(scale=5.0, size=stance.shape)
     return x

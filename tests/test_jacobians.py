@@ -20,7 +20,8 @@ def all_sets(problem):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_each_set_jacobian_matches_central_differences(problem, seed):
+def test_each_set_jacobian_matches_central_differences(any_problem, seed):
+    problem = any_problem
     x = perturbed_point(problem, np.random.default_rng(seed))
     for constraint_set in all_sets(problem):
         analytic = constraint_set.jacobian(x, problem.layout.size).toarray()
@@ -32,14 +33,16 @@ def test_each_set_jacobian_matches_central_differences(problem, seed):
         assert np.abs(analytic[:, design] - numeric[:, design]).max(initial=0.0) <= 1e-6 * scale, constraint_set.name
 
 
-def test_calc_and_calc_diff_agree(problem):
+def test_calc_and_calc_diff_agree(any_problem):
+    problem = any_problem
     x = perturbed_point(problem, np.random.default_rng(11))
     for constraint_set in all_sets(problem):
         value, _ = constraint_set.calc_diff(x)
         assert np.array_equal(value, constraint_set.calc(x)), constraint_set.name
 
 
-def test_stacked_jacobian_is_the_sets_jacobians_stacked(problem):
+def test_stacked_jacobian_is_the_sets_jacobians_stacked(any_problem):
+    problem = any_problem
     x = perturbed_point(problem, np.random.default_rng(5))
     r, A1 = problem.equalities.calc_diff(x)
     blocks = [s.jacobian(x, problem.layout.size).toarray() for s in problem.equalities.sets]

@@ -185,6 +185,7 @@ class Spec(_Strict):
     payloads: list[PayloadSpec] = []
     end_effectors: list[EndEffectorSpec] = []
     actuators: list[ActuatorSpec]
+    actuator_groups: dict[str, list[str]] = {}  # report the peak of each group (e.g. front vs rear legs)
     task: TaskSpec
     _directory: Path | None = PrivateAttr(default=None)  # where the spec file is, for relative paths
 
@@ -332,6 +333,10 @@ def check_spec(spec: Spec) -> None:
                 raise SpecError(f"{where}.attach_to.link", "is the same link as attach_from", "attach the two ends to different links")
     if not spec.actuators:
         raise SpecError("actuators", "is empty", "add at least one actuator")
+    for group, members in spec.actuator_groups.items():
+        for member in members:
+            if member not in names:
+                raise SpecError(f"actuator_groups.{group}", f"names an unknown actuator '{member}'", f"use names from actuators")
 
     task = spec.task
     if task.duration <= 0:

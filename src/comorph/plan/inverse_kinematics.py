@@ -71,18 +71,19 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
     upper_g = np.concatenate([np.zeros(tracking.numel()), limit_upper - LIMIT_MARGIN])
     check_fixed_rows(robot, plan, design)
     targets = target_vector(robot, plan)
-    seed = np.zeros(robot.nq) if plan.initial_pose is None else np.asarray(plan.initial_pose, dtype=float)
+    joints = np.zeros(robot.nq - robot.n_base) if plan.initial_pose is None else np.asarray(plan.initial_pose, dtype=float)
+    base = np.hstack([plan.base_position, plan.base_orientation]) if robot.floating else np.zeros((plan.frames, 0))
+    free_base = robot.floating and robot.spec.base.optimize_trajectory
     solution = np.empty((plan.frames, robot.nq))
-    previous = seed
+    previous = np.concatenate([base[0], joints])
     for i in range(plan.frames):
-        result = solver(
-            x0=previous,
-            p=np.concatenate([targets[i], previous, design]),
-            lbx=robot.joint_lower + LIMIT_MARGIN,
-            ubx=robot.joint_upper - LIMIT_MARGIN,
-            lbg=lower_g,
-            ubg=upper_g,
-        )
+        lower, upper = robot.joint_lower + LIMIT_MARGIN, robot.joint_upper - LIMIT_MARGIN
+        if robot.floating and not free_base:  # the planned base pose, exactly
+            lower[:6] = upper[:6] = base[i]
+        seed = np.concatenate([base[i], previous[robot.n_base :]])
+        if plan.cyclic and i == plan.frames - 1:
+            seed[robot.n_base :] = solution[0, robot.n_base :]  # the last frame repeats the first
+        result = solver(x0=seed, p=np.concatenate([targets[i], seed, design]), lbx=lower, ubx=upper, lbg=lower_g, ubg=upper_g)
         q_i = result["x"].full().ravel()
         error = np.abs(robot.end_effector_positions(q_i, design).full().ravel() - targets[i]).max(initial=0.0)
         values = limits_of(q_i, design).full().ravel()

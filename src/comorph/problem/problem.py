@@ -119,6 +119,11 @@ class CoDesignProblem:
         frame, actuator = np.unravel_index(np.argmax(tau), tau.shape)
         return float(tau[frame, actuator]), int(frame), int(actuator)
 
+    def peak_per_group(self, x: np.ndarray) -> dict[str, float]:
+        """Peak |tau| of each actuator group of the spec (for example front and rear legs)."""
+        peaks = self.peak_per_actuator(x)
+        return {group: max(peaks[name] for name in members) for group, members in self.robot.spec.actuator_groups.items()}
+
     def peak_per_actuator(self, x: np.ndarray) -> dict[str, float]:
         tau = np.abs(self.layout.tau(x))
         return {name: float(tau[:, k].max()) for k, name in enumerate(self.robot.actuator_names)}

@@ -1,0 +1,250 @@
+"""Legged robots: floating base against Pinocchio's free-flyer, contacts, friction, cyclic plans,
+plan scale, gaits and plan files, symmetric designs."""
+
+import copy
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+import comorph
+from comorph import EditMode, OptimizeOptions, SpecError, optimize
+from comorph.examples import bundled_spec
+from comorph.plan import plan_from_spec
+from comorph.plan.gaits import gait_plan
+from comorph.plan.motion_plan import finite_difference_operators
+from comorph.problem.forces import friction_pyramid
+from conftest import random_design
+from pinocchio_reference import floating_state, pinocchio_model
+
+QUADRUPED = bundled_spec("quadruped_servo")
+BASE = yaml.safe_load(QUADRUPED.read_text())
+
+
+def quadruped_with(edit=None):
+    data = copy.deepcopy(BASE)
+    if edit:
+        edit(data)
+    return comorph.parse_spec(data)
+
+
+@pytest.fixture(scope="module")
+def quadruped():
+    return comorph.problem_from_spec(comorph.load_spec(QUADRUPED))
+
+
+@pytest.fixture(scope="module")
+def quadruped_x0(quadruped):
+    return quadruped.initial_guess()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_floating_base_inverse_dynamics_matches_pinocchio_free_flyer(quadruped, seed):
+    robot = quadruped.robot
+    rng = np.random.default_rng(seed)
+    design = random_design(robot, rng)
+    model = pinocchio_model(robot, design)
+    data = model.createData()
+    for _ in range(5):
+        q = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, 3), rng.uniform(-1.5, 1.5, robot.nq - 6)])
+        qd, qdd = rng.normal(size=robot.nv) * 2, rng.normal(size=robot.nv) * 5
+        q_pin, v_pin, a_pin, to_comorph = floating_state(q, qd, qdd)
+        reference = to_comorph(pin.rnea(model, data, q_pin, v_pin, a_pin))
+        ours = robot.inverse_dynamics(q, qd, qdd, design).full().ravel()
+        assert np.allclose(ours, reference, rtol=0, atol=1e-9), np.abs(ours - reference).max()
+
+
+def test_floating_base_feet_match_pinocchio_kinematics(quadruped):
+    robot = quadruped.robot
+    rng = np.random.default_rng(5)
+    design = robot.design_values
+    model = pinocchio_model(robot, design)
+    data = model.createData()
+    q = np.concatenate([rng.normal(size=3), rng.uniform(-1, 1, 3), rng.uniform(-1, 1, robot.nq - 6)])
+    q_pin, *_ = floating_state(q, np.zeros(robot.nv), np.zeros(robot.nv))
+    pin.forwardKinematics(model, data, q_pin)
+    pin.updateFramePlacements(model, data)
+    feet = robot.end_effector_positions(q, design).full().reshape(-1, 3)
+    for k, ee in enumerate(robot.spec.end_effectors):
+        local = ca.Function("p_LE", [robot.p], [robot.local_point(ee.link, ee.anchor, ee.offset)])(design).full().ravel()
+        assert np.allclose(feet[k], data.oMf[model.getFrameId(ee.link)].act(local), atol=1e-12)
+
+
+def test_walk_has_one_foot_in_swing_at_a_time_and_stance_feet_stay_put():
+    plan = plan_from_spec(quadruped_with())
+    stance = plan.stance()
+    assert (stance.sum(axis=1) >= 3).all() and (~stance).any(axis=0).all()
+    for k, name in enumerate(plan.contact_names):
+        feet = plan.targets[name]
+        for i in range(1, plan.frames):
+            if stance[i - 1, k] and stance[i, k]:
+                assert np.allclose(feet[i], feet[i - 1]) and feet[i, 2] == 0.0
+        # One cycle: the foot advanced one step, as the base did, so the pose relative to the base repeats.
+        assert np.allclose(feet[-1] - plan.base_position[-1], feet[0] - plan.base_position[0])
+
+
+def test_trot_swings_diagonal_pairs():
+    gait = quadruped_with().task.gait.model_copy(update={"type": "trot"})
+    plan = gait_plan(gait, 13)
+    swing = {name: ~c for name, c in plan.contacts.items()}
+    assert np.array_equal(swing["lf_foot"], swing["rh_foot"]) and np.array_equal(swing["rf_foot"], swing["lh_foot"])
+    assert not (swing["lf_foot"] & swing["rf_foot"]).any()
+
+
+def test_cyclic_differences_are_exact_on_a_periodic_motion_with_drift():
+    frames, dt = 13, 0.1
+    period = (frames - 1) * dt
+    t = np.arange(frames) * dt
+    D1, D2 = finite_difference_operators(frames, dt, cyclic=True)
+    joint = np.sin(2 * np.pi * t / period)  # periodic: q[N-1] = q[0]
+    base = 0.5 * t + 0.1 * np.sin(2 * np.pi * t / period)  # drifts forward one step per cycle
+    h = 2 * np.pi * dt / period
+    # Central differences of a sine: exact up to the known factors sin(h)/h and (2 - 2 cos h)/h^2.
+    expected_velocity = (2 * np.pi / period) * np.cos(2 * np.pi * t / period) * np.sin(h) / h
+    expected_acceleration = -((2 * np.pi / period) ** 2) * np.sin(2 * np.pi * t / period) * (2 - 2 * np.cos(h)) / h**2
+    assert np.allclose(D1 @ joint, expected_velocity, atol=1e-12)
+    assert np.allclose(D2 @ joint, expected_acceleration, atol=1e-10)
+    assert np.allclose(D1 @ base, 0.5 + 0.1 * expected_velocity, atol=1e-12)  # the drift's constant speed is kept
+    assert np.allclose(D2 @ base, 0.1 * expected_acceleration, atol=1e-10)
+
+
+def test_initial_motion_is_feasible_with_forces_inside_the_cones(quadruped, quadruped_x0):
+    x = quadruped_x0
+    assert quadruped.constraint_error(x) <= 1e-12 and quadruped.inequality_violation(x) == 0.0
+    forces = quadruped.layout.contact_forces(x)
+    G = friction_pyramid(quadruped.plan.friction_coefficient)
+    stance = quadruped.layout.stance
+    assert (np.einsum("ij,fcj->fci", G, forces)[stance] >= -1e-9).all()
+    assert np.all(forces[~stance] == 0.0)
+    # Contact forces carry the robot: over the cycle they average its weight.
+    weight = quadruped.robot.total_mass(quadruped.robot.design_values) * 9.81
+    assert np.mean(forces[:-1, :, 2].sum(axis=1)) == pytest.approx(weight, rel=0.05)
+    q = quadruped.layout.q(x)
+    assert np.allclose(q[0, 6:], q[-1, 6:], atol=1e-12)  # cyclic in the joints
+
+
+def test_every_accepted_iteration_keeps_contacts_friction_and_symmetry(quadruped, quadruped_x0):
+    checked = []
+    G = friction_pyramid(quadruped.plan.friction_coefficient)
+
+    def check(record, x):
+        assert quadruped.constraint_error(x) <= 1e-6 and quadruped.inequality_violation(x) <= 1e-9
+        forces = quadruped.layout.contact_forces(x)
+        assert (np.einsum("ij,fcj->fci", G, forces)[quadruped.layout.stance] >= -1e-9).all()
+        design = quadruped.layout.design(x)
+        robot = quadruped.robot
+        feet = robot.end_effector_positions(quadruped.layout.q(x)[0], design).full().reshape(-1, 3)
+        assert np.allclose(feet[:, 2][quadruped.layout.stance[0]], 0.0, atol=1e-9)  # stance feet on the ground
+        checked.append(record.iteration)
+
+    result = optimize(quadruped, quadruped_x0, OptimizeOptions(iterations=4), on_iteration=check)
+    assert checked and quadruped.peak_actuator_force(result.x)[0] < quadruped.peak_actuator_force(quadruped_x0)[0]
+
+
+def test_symmetric_legs_share_their_lengths_so_mirrored_poses_give_mirrored_feet(quadruped):
+    robot = quadruped.robot
+    rng = np.random.default_rng(2)
+    design = random_design(robot, rng)
+    names = robot.coordinate_names
+    q = np.zeros(robot.nq)
+    left = [k for k, n in enumerate(names) if n.startswith("lf_") or n.startswith("lh_")]
+    for k in left:
+        q[k] = rng.uniform(-1, 1)
+        mirror = names.index("r" + names[k][1:])
+        q[mirror] = -q[k] if "roll" in names[k] else q[k]
+    feet = dict(zip(robot.end_effector_names, robot.end_effector_positions(q, design).full().reshape(-1, 3)))
+    for foot in ("f_foot", "h_foot"):
+        assert np.allclose(feet["l" + foot] * [1, -1, 1], feet["r" + foot], atol=1e-12)
+
+
+def test_plan_scale_scales_the_plan_and_its_columns_match_finite_differences():
+    spec = quadruped_with(lambda d: d["task"].update(plan_scale={"lower": [0.8, 1.0, 0.9], "upper": [1.3, 1.0, 1.1]}))
+    problem = comorph.problem_from_spec(spec)
+    x = problem.initial_guess()
+    kappa = problem.layout.plan_scale_index
+    assert np.allclose(x[kappa], 1.0)
+    step = 1e-6
+    for s in problem.equalities.sets:
+        J = s.jacobian(x, problem.layout.size).toarray()
+        for k in kappa:
+            e = np.zeros_like(x)
+            e[k] = step
+            assert np.allclose(J[:, k], (s.calc(x + e) - s.calc(x - e)) / (2 * step), atol=1e-6), s.name
+        # Contact-force columns too (they enter the equation of motion through J^T f).
+        forces = problem.layout.contact_force_index[problem.layout.stance].ravel()[:12]
+        for k in forces:
+            e = np.zeros_like(x)
+            e[k] = step
+            assert np.allclose(J[:, k], (s.calc(x + e) - s.calc(x - e)) / (2 * step), atol=1e-6), s.name
+    # A step of kappa_x stretches the step length, and the run stays feasible.
+    result = optimize(problem, x, OptimizeOptions(mode=EditMode.FORCE, iterations=3))
+    assert problem.constraint_error(result.x) <= 1e-6 and problem.inequality_violation(result.x) <= 1e-9
+
+
+def test_a_plan_file_in_csv_or_yaml_gives_the_same_plan_as_the_gait(tmp_path):
+    spec = quadruped_with()
+    plan = plan_from_spec(spec)
+    feet = plan.contact_names
+    rows = []
+    for i in range(plan.frames):
+        row = {"base_x": plan.base_position[i, 0], "base_y": plan.base_position[i, 1], "base_z": plan.base_position[i, 2]}
+        for foot in feet:
+            row.update({f"{foot}_{a}": plan.targets[foot][i, k] for k, a in enumerate("xyz")})
+            row[f"{foot}_contact"] = int(plan.contacts[foot][i])
+        rows.append(row)
+    header = list(rows[0])
+    (tmp_path / "plan.csv").write_text(",".join(header) + "\n" + "\n".join(",".join(repr(float(r[h])) for h in header) for r in rows) + "\n")
+    yaml_plan = {"base_position": plan.base_position.tolist(), "feet": {f: plan.targets[f].tolist() for f in feet}, "contacts": {f: plan.contacts[f].astype(int).tolist() for f in feet}}
+    (tmp_path / "plan.yaml").write_text(yaml.safe_dump(yaml_plan))
+    for name in ("plan.csv", "plan.yaml"):
+        data = copy.deepcopy(BASE)
+        del data["task"]["gait"]
+        data["task"]["plan_file"] = name
+        (tmp_path / "spec.yaml").write_text(yaml.safe_dump(data))
+        read = plan_from_spec(comorph.load_spec(tmp_path / "spec.yaml"))
+        assert np.allclose(read.base_position, plan.base_position) and np.allclose(read.base_orientation, plan.base_orientation)
+        for foot in feet:
+            assert np.allclose(read.targets[foot], plan.targets[foot]) and np.array_equal(read.contacts[foot], plan.contacts[foot])
+
+
+def test_result_json_reports_each_actuator_group(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", str(QUADRUPED), "--iterations", "2", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    result = json.loads((tmp_path / "result.json").read_text())
+    groups = result["final"]["peak_per_group"]
+    assert set(groups) == {"front", "rear"}
+    assert max(groups.values()) == pytest.approx(result["final"]["peak_actuator_force"])
+
+
+BAD = {
+    "floating base without a size": (lambda d: d["base"].pop("mass"), "base.mass"),
+    "contact on an unknown foot": (lambda d: d["task"].update(contacts={"tail": [1] * 13}), "task.contacts.tail"),
+    "schedule of the wrong length": (lambda d: d["task"].update(contacts={"lf_foot": [1] * 12}), "task.contacts.lf_foot"),
+    "gait foothold of an unknown foot": (lambda d: d["task"]["gait"]["footholds"].update(paw=[0.1, 0.1]), "task.gait.footholds.paw"),
+    "swing order missing a foot": (lambda d: d["task"]["gait"].update(order=["lf_foot", "rf_foot", "lh_foot"]), "task.gait.order"),
+    "plan scale bounds reversed": (lambda d: d["task"].update(plan_scale={"lower": [1.2, 1, 1], "upper": [1.0, 1, 1]}), "task.plan_scale"),
+    "unknown actuator in a group": (lambda d: d["actuator_groups"].update(tail=["tail_servo"]), "actuator_groups.tail"),
+}
+
+
+@pytest.mark.parametrize("name", BAD)
+def test_bad_legged_specs_name_the_field(name):
+    edit, field = BAD[name]
+    with pytest.raises(SpecError) as error:
+        quadruped_with(edit)
+    assert str(error.value).startswith(field) and "\n" not in str(error.value)
+
+
+def test_a_missing_plan_file_is_a_one_line_error(tmp_path):
+    data = copy.deepcopy(BASE)
+    del data["task"]["gait"]
+    data["task"]["plan_file"] = "nowhere.csv"
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(SpecError, match=r"task.plan_file: no such file"):
+        plan_from_spec(comorph.load_spec(tmp_path / "spec.yaml"))
