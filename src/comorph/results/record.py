@@ -37,6 +37,9 @@ def point_summary(problem: CoDesignProblem, x: np.ndarray) -> dict:
         "peak_actuator": problem.robot.actuator_names[actuator],
         "peak_frame": frame,
         "peak_per_actuator": problem.peak_per_actuator(x),
+        "peak_per_group": problem.peak_per_group(x),
+        "peak_contact_force": problem.peak_contact_force(x),
+        "kappa": problem.layout.kappa(x).tolist(),
         "constraint_error": problem.constraint_error(x),
         "inequality_violation": problem.inequality_violation(x),
         "design": problem.design_dict(x),
@@ -44,6 +47,7 @@ def point_summary(problem: CoDesignProblem, x: np.ndarray) -> dict:
         "q": problem.layout.q(x).tolist(),
         "tau": problem.layout.tau(x).tolist(),
         "actuator_lengths": problem.stroke.lengths(x).tolist(),
+        "contact_forces": problem.layout.contact_forces(x).tolist(),
         "servo_angles": [problem.robot.servo_angles(q, problem.layout.design(x)).full().ravel().tolist() for q in problem.layout.q(x)],
         "loop_closure_error": loop_closure_error(problem, x),
     }
@@ -96,6 +100,7 @@ class RunRecorder:
             "spec_name": self.spec.name,
             "mode": options.mode.value,
             "parameter": options.parameter,
+            "error_threshold": options.error_threshold,
             "delta": options.delta,
             "from_run": self.from_run,  # the run this one continued, for chained histories
             "status": status,
