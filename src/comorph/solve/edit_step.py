@@ -17,6 +17,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from comorph.problem.problem import CoDesignProblem
+from comorph.solve.active_set import solve_least_norm_qp
 
 # Keep linearised inequalities this far inside their bounds (m or rad), so that the
 # retraction's second-order drift does not cross them.
@@ -35,6 +36,7 @@ class StepWeights:
 
 
 class QPSolver(Enum):
+    ACTIVE_SET = "active-set"  # sparse KKT active set (solve/active_set.py), ProxQP as fallback
     PROXQP = "proxqp"
     CLARABEL = "clarabel"
     OSQP = "osqp"
@@ -89,7 +91,7 @@ def solve_edit_step(
     lin: Linearization,
     request: EditRequest,
     weights: StepWeights = StepWeights(),
-    solver: QPSolver = QPSolver.PROXQP,
+    solver: QPSolver = QPSolver.ACTIVE_SET,
 ) -> EditStep:
     n = problem.layout.size
     pinned = np.asarray(request.pinned, dtype=int)
@@ -108,13 +110,24 @@ def solve_edit_step(
     A_eq, G_in = sp.csc_matrix(A1z @ scale), sp.csc_matrix(-A2z @ scale)
     P = sp.identity(len(free), format="csc") * 2.0
 
-    def qp(t: float) -> np.ndarray | None:
+    def solve(t: float) -> np.ndarray | None:
+        if solver is QPSolver.ACTIVE_SET:
+            u = solve_least_norm_qp(A_eq, b_eq - eq_y * t, G_in, h_in + in_y * t)
+            if u is not None:
+                return u
+        fallback = QPSolver.PROXQP if solver is QPSolver.ACTIVE_SET else solver
         problem_qp = qpsolvers.Problem(P, np.zeros(len(free)), G_in, h_in + in_y * t, A_eq, b_eq - eq_y * t)
-        options = {"eps_abs": 1e-10, "eps_rel": 0.0} if solver is QPSolver.PROXQP else {}
-        solution = qpsolvers.solve_problem(problem_qp, solver=solver.value, **options)
+        options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
+        solution = qpsolvers.solve_problem(problem_qp, solver=fallback.value, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
-        dz = scale @ solution.x
+        return solution.x
+
+    def qp(t: float) -> np.ndarray | None:
+        u = solve(t)
+        if u is None:
+            return None
+        dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
         if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > 1e-7:
             return None

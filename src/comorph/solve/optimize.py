@@ -34,7 +34,7 @@ class OptimizeOptions:
     inequality_tolerance: float = 1e-9  # m or rad; an accepted point violates no inequality by more
     min_fraction: float = 1.0 / 64  # smaller shares of the requested change count as stalled
     weights: StepWeights = StepWeights()
-    solver: QPSolver = QPSolver.PROXQP
+    solver: QPSolver = QPSolver.ACTIVE_SET
 
 
 @dataclass
