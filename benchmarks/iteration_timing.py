@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import resource
 import time
 
 import numpy as np
@@ -20,7 +21,7 @@ from comorph.examples import bundled_spec
 
 
 # Seconds per iteration the paper reported (Table 1) on its own machine, for context only.
-PAPER_SECONDS_PER_ITERATION = {"manipulator_linear": 0.8, "fourbar_arm": 1.5}
+PAPER_SECONDS_PER_ITERATION = {"manipulator_linear": 0.8, "fourbar_arm": 1.5, "quadruped_linear": 40.2, "quadruped_servo": 32.1}
 
 
 def main() -> None:
@@ -57,6 +58,8 @@ def main() -> None:
     print(f"median iteration: {median * 1e3:.2f} ms{context}")
     for name, values in parts.items():
         print(f"  {name:<11} median {np.median(values) * 1e3:6.2f} ms  ({np.median(values) / median:5.1%} of the iteration)")
+    peak_memory = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+    print(f"peak memory of this process: {peak_memory:.0f} MiB")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
-"""The paper's result tables on the bundled arms: Table 2 (manipulator) and Table 3 (four-bar arm).
+"""The paper's result tables: Table 2 (manipulator), Table 3 (four-bar arm), Table 5 (small quadruped).
 
-    python benchmarks/paper_tables.py [--example manipulator_linear|fourbar_arm|all] [--iterations 1000]
+    python benchmarks/paper_tables.py [--example manipulator_linear|fourbar_arm|quadruped_servo|all] [--iterations 1000]
 
 Rows: initial; motion optimised (design pinned); design optimised (force-driven co-design),
 each from the spec's initial point; for the manipulator also the length edit of Table 2,
@@ -19,6 +19,7 @@ from comorph import EditMode, OptimizeOptions
 from comorph.examples import bundled_spec
 from comorph.results.record import loop_closure_error
 
+EXAMPLES = ["manipulator_linear", "fourbar_arm", "quadruped_servo"]
 LENGTH_EDITS = {"manipulator_linear": ("link1_length", 0.001)}
 
 
@@ -49,16 +50,20 @@ def table(example: str, iterations: int) -> str:
         cells = " | ".join(f"{100 * design[n]:.1f}" for n in names)
         change = f"{100 * (peak - peak0) / peak0:+.1f} %"
         lines.append(f"| {label} | {cells} | {peak:.2f} | {problem.robot.actuator_names[actuator]} | {change} | {count} | {stop} | {seconds:.1f} |")
+    groups = problem.robot.spec.actuator_groups
+    if groups:
+        lines += ["", "| design | " + " | ".join(f"peak {g}" for g in groups) + " |", "|---" * (len(groups) + 1) + "|"]
+        lines += [f"| {label} | " + " | ".join(f"{v:.3f}" for v in problem.peak_per_group(x).values()) + " |" for label, x, *_ in rows]
     lines += ["", "Design parameters in cm. Every row re-checked: E <= 1e-6, no inequality violated, every loop closed to 1e-9.", ""]
     return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--example", default="all", choices=["all", "manipulator_linear", "fourbar_arm"])
+    parser.add_argument("--example", default="all", choices=["all", *EXAMPLES])
     parser.add_argument("--iterations", type=int, default=1000)
     args = parser.parse_args()
-    examples = ["manipulator_linear", "fourbar_arm"] if args.example == "all" else [args.example]
+    examples = EXAMPLES if args.example == "all" else [args.example]
     for example in examples:
         print(table(example, args.iterations))
 

@@ -85,6 +85,27 @@ def test_walk_has_one_foot_in_swing_at_a_time_and_stance_feet_stay_put():
         assert np.allclose(feet[-1] - plan.base_position[-1], feet[0] - plan.base_position[0])
 
 
+def test_footholds_from_body_length_and_stance_width():
+    def by_body(d):
+        gait = d["task"]["gait"]
+        gait.pop("footholds")
+        gait.update(feet=["lf_foot", "rf_foot", "lh_foot", "rh_foot"], body_length=0.2, stance_width=0.1)
+
+    assert quadruped_with(by_body).task.gait.footholds == quadruped_with().task.gait.footholds
+
+
+def test_an_optimised_base_trajectory_moves_off_the_plan_and_stays_feasible():
+    spec = quadruped_with(lambda d: d["base"].update(optimize_trajectory=True))
+    problem = comorph.problem_from_spec(spec)
+    assert "base_tracking" not in problem.equalities.offsets
+    x0 = problem.initial_guess()
+    result = optimize(problem, x0, OptimizeOptions(mode=EditMode.MOTION, iterations=5))
+    moved = np.abs(problem.layout.q(result.x)[:, :6] - problem.layout.q(x0)[:, :6]).max()
+    assert moved > 1e-6
+    assert problem.constraint_error(result.x) <= 1e-6 and problem.inequality_violation(result.x) <= 1e-9
+    assert problem.peak_actuator_force(result.x)[0] < problem.peak_actuator_force(x0)[0]
+
+
 def test_trot_swings_diagonal_pairs():
     gait = quadruped_with().task.gait.model_copy(update={"type": "trot"})
     plan = gait_plan(gait, 13)
@@ -137,6 +158,8 @@ def test_every_accepted_iteration_keeps_contacts_friction_and_symmetry(quadruped
         robot = quadruped.robot
         feet = robot.end_effector_positions(quadruped.layout.q(x)[0], design).full().reshape(-1, 3)
         assert np.allclose(feet[:, 2][quadruped.layout.stance[0]], 0.0, atol=1e-9)  # stance feet on the ground
+        q = quadruped.layout.q(x)
+        assert np.allclose(q[0, robot.n_base :], q[-1, robot.n_base :], atol=1e-9)  # cyclic frames coincide
         checked.append(record.iteration)
 
     result = optimize(quadruped, quadruped_x0, OptimizeOptions(iterations=4), on_iteration=check)
@@ -222,6 +245,15 @@ def test_result_json_reports_each_actuator_group(tmp_path):
     assert max(groups.values()) == pytest.approx(result["final"]["peak_actuator_force"])
 
 
+def _explicit_plan(data, flight_frame):
+    """Replace the gait by an explicit plan (standing still) whose feet all lift at one frame."""
+    del data["task"]["gait"]
+    feet = {"lf_foot": (0.1, 0.05), "rf_foot": (0.1, -0.05), "lh_foot": (-0.1, 0.05), "rh_foot": (-0.1, -0.05)}
+    data["task"]["base_position"] = [[0.0, 0.0, 0.2]] * 13
+    data["task"]["targets"] = {f: [[x, y, 0.0]] * 13 for f, (x, y) in feet.items()}
+    data["task"]["contacts"] = {f: [0 if k == flight_frame else 1 for k in range(13)] for f in feet}
+
+
 BAD = {
     "floating base without a size": (lambda d: d["base"].pop("mass"), "base.mass"),
     "contact on an unknown foot": (lambda d: d["task"].update(contacts={"tail": [1] * 13}), "task.contacts.tail"),
@@ -230,6 +262,10 @@ BAD = {
     "swing order missing a foot": (lambda d: d["task"]["gait"].update(order=["lf_foot", "rf_foot", "lh_foot"]), "task.gait.order"),
     "plan scale bounds reversed": (lambda d: d["task"].update(plan_scale={"lower": [1.2, 1, 1], "upper": [1.0, 1, 1]}), "task.plan_scale"),
     "unknown actuator in a group": (lambda d: d["actuator_groups"].update(tail=["tail_servo"]), "actuator_groups.tail"),
+    "a frame with no foot on the ground": (lambda d: _explicit_plan(d, flight_frame=5), "task.contacts"),
+    "friction coefficient not positive": (lambda d: d["task"].update(friction_coefficient=0.0), "task.friction_coefficient"),
+    "base trajectory of the wrong length": (lambda d: (d["task"].pop("gait"), d["task"].update(base_position=[[0, 0, 0.2]] * 12)), "task.base_position"),
+    "gait without footholds or body": (lambda d: d["task"]["gait"].pop("footholds"), "task.gait.footholds"),
 }
 
 
@@ -237,7 +273,7 @@ BAD = {
 def test_bad_legged_specs_name_the_field(name):
     edit, field = BAD[name]
     with pytest.raises(SpecError) as error:
-        quadruped_with(edit)
+        comorph.problem_from_spec(quadruped_with(edit))
     assert str(error.value).startswith(field) and "\n" not in str(error.value)
 
 

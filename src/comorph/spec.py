@@ -156,7 +156,13 @@ class GaitSpec(_Strict):
     step_length: float  # m, base travel per cycle
     swing_height: float  # m
     base_height: float  # m, height of the base frame
-    footholds: dict[str, tuple[float, float]]  # end effector -> nominal (x, y) under the base frame
+    # Where each foot stands under the base frame: either explicitly, end effector -> (x, y),
+    # or from the body: `feet` names [front-left, front-right, hind-left, hind-right] and the
+    # footholds are (+-body_length / 2, +-stance_width / 2).
+    footholds: dict[str, tuple[float, float]] = {}
+    feet: list[str] | None = None
+    body_length: float | None = None
+    stance_width: float | None = None
     order: list[str] | None = None  # walk: swing order of the feet (default: the footholds' order)
     sway: float = 0.0  # m, sideways body sway toward the support side (walk)
 
@@ -382,6 +388,13 @@ def _check_legged(spec: Spec, ee_names: list[str]) -> None:
         raise SpecError("task.friction_coefficient", f"must be positive (got {task.friction_coefficient})", "use e.g. 0.8")
     if task.plan_scale is not None and any(lo > hi or lo <= 0 for lo, hi in zip(task.plan_scale.lower, task.plan_scale.upper)):
         raise SpecError("task.plan_scale", "needs 0 < lower <= upper for each axis", "fix the bounds")
+    if task.gait is not None and not task.gait.footholds:
+        gait = task.gait
+        if gait.feet is None or len(gait.feet) != 4 or gait.body_length is None or gait.stance_width is None:
+            raise SpecError("task.gait.footholds", "is missing", "give footholds, or feet [front-left, front-right, hind-left, hind-right] with body_length and stance_width")
+        half_length, half_width = gait.body_length / 2, gait.stance_width / 2
+        signs = [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+        gait.footholds = {foot: (sx * half_length, sy * half_width) for foot, (sx, sy) in zip(gait.feet, signs)}
     if task.gait is not None:
         if task.gait.step_length < 0 or task.gait.swing_height <= 0 or task.gait.base_height <= 0:
             raise SpecError("task.gait", "needs step_length >= 0, swing_height > 0 and base_height > 0", "fix the gait (m)")

@@ -73,12 +73,11 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
     targets = target_vector(robot, plan)
     joints = np.zeros(robot.nq - robot.n_base) if plan.initial_pose is None else np.asarray(plan.initial_pose, dtype=float)
     base = np.hstack([plan.base_position, plan.base_orientation]) if robot.floating else np.zeros((plan.frames, 0))
-    free_base = robot.floating and robot.spec.base.optimize_trajectory
     solution = np.empty((plan.frames, robot.nq))
     previous = np.concatenate([base[0], joints])
     for i in range(plan.frames):
         lower, upper = robot.joint_lower + LIMIT_MARGIN, robot.joint_upper - LIMIT_MARGIN
-        if robot.floating and not free_base:  # the planned base pose, exactly
+        if robot.floating:  # the planned base pose, exactly (an optimised base starts there too)
             lower[:6] = upper[:6] = base[i]
         seed = np.concatenate([base[i], previous[robot.n_base :]])
         if plan.cyclic and i == plan.frames - 1:

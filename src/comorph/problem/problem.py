@@ -159,3 +159,8 @@ def _check_contacts(robot: Robot, plan: MotionPlan) -> None:
             raise SpecError(f"task.contacts.{name}", "names an unknown end effector", f"use one of {robot.end_effector_names}")
     if robot.floating and plan.base_position is None:
         raise SpecError("task.base_position", "a floating base needs a planned base trajectory", "give base_position, a gait or a plan_file")
+    if robot.floating and plan.contacts:
+        grounded = plan.stance().any(axis=1)
+        if not grounded.all():
+            frame = int(np.flatnonzero(~grounded)[0])
+            raise SpecError("task.contacts", f"no foot is on the ground at frame {frame}", "a gait without flight phases needs a stance foot at every frame")
