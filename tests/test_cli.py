@@ -33,6 +33,7 @@ def test_optimize_writes_history_result_and_design(force_run):
     for key in ("peak_actuator_force", "constraint_error", "design", "status", "fraction"):
         assert key in history[0]
     assert result["status"] == "finished"
+    assert (force_run / "report.html").stat().st_size > 10_000  # a run writes its report by default
     assert result["final"]["peak_actuator_force"] < result["initial"]["peak_actuator_force"]
     assert result["final"]["constraint_error"] <= 1e-6
     assert result["design"] == result["final"]["design"] == history[-1]["design"]
@@ -53,7 +54,7 @@ def test_design_yaml_is_a_spec_that_optimize_accepts(force_run, tmp_path):
     design = comorph.load_spec(force_run / "design.yaml")
     result = json.loads((force_run / "result.json").read_text())
     assert {n: p.value for n, p in design.parameters.items()} == pytest.approx(result["design"], abs=1e-12)
-    comorph_cli("optimize", force_run / "design.yaml", "--iterations", 1, "--out", tmp_path / "again")
+    comorph_cli("optimize", force_run / "design.yaml", "--iterations", 1, "--no-report", "--out", tmp_path / "again")
     again = json.loads((tmp_path / "again" / "result.json").read_text())
     assert again["initial"]["design"] == pytest.approx(result["design"], abs=1e-12)
     # IK seeded with the optimised first pose starts there and stays on the same branch; the
@@ -64,7 +65,7 @@ def test_design_yaml_is_a_spec_that_optimize_accepts(force_run, tmp_path):
 
 def test_from_run_continues_with_a_parameter_edit(force_run, tmp_path):
     out = tmp_path / "edit"
-    comorph_cli("optimize", "--from-run", force_run, "--mode", "param", "--param", "link1_length", "--delta", 0.001, "--iterations", 3, "--out", out)
+    comorph_cli("optimize", "--from-run", force_run, "--mode", "param", "--param", "link1_length", "--delta", 0.001, "--iterations", 3, "--no-report", "--out", out)
     start = json.loads((force_run / "result.json").read_text())["design"]["link1_length"]
     edited = json.loads((out / "result.json").read_text())
     assert edited["design"]["link1_length"] == pytest.approx(start + 0.003, abs=1e-12)
@@ -74,7 +75,7 @@ def test_show_prints_the_table_2_comparison(force_run):
     text = comorph_cli("show", force_run)
     assert "initial" in text and "design optimised" in text and "peak actuator" in text
     result = json.loads((force_run / "result.json").read_text())
-    assert f"{result['final']['peak_actuator_force']:.1f}" in text
+    assert f"{result['final']['peak_actuator_force']:.4g}" in text
 
 
 def test_param_mode_without_a_parameter_is_a_one_line_error(tmp_path):

@@ -237,7 +237,7 @@ def test_result_json_reports_each_actuator_group(tmp_path):
     import subprocess
     import sys
 
-    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", str(QUADRUPED), "--iterations", "2", "--out", str(tmp_path)], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", str(QUADRUPED), "--iterations", "2", "--no-report", "--out", str(tmp_path)], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     result = json.loads((tmp_path / "result.json").read_text())
     groups = result["final"]["peak_per_group"]

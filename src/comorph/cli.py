@@ -18,6 +18,7 @@ from comorph.examples import bundled_spec
 from comorph.results.record import RunRecorder, load_run
 from comorph.results.table import comparison_table
 from comorph.solve import EditMode, OptimizeOptions, optimize
+from comorph.solve.nlp import OptimizeSolver, nlp_options_for, solve_peak_force_nlp
 from comorph.spec import load_spec
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, help="Co-design a robot's parameters and motion so its task needs less actuator force.")
@@ -45,6 +46,8 @@ def optimize_command(
     rate: float = typer.Option(0.01, "--rate", help="Share of the peak force removed per iteration (force and motion modes)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run directory. Default: runs/<spec name>-<mode>."),
     from_run: Optional[Path] = typer.Option(None, "--from-run", help="Start from the final design and motion of an earlier run."),
+    report: bool = typer.Option(True, "--report/--no-report", help="Write report.html into the run directory at the end."),
+    solver: OptimizeSolver = typer.Option(OptimizeSolver.EDIT, "--solver", help="edit: edit steps (Algorithm 1); ipopt: one NLP minimising the peak force (force or motion mode), e.g. to polish a run with --from-run."),
 ) -> None:
     """Co-optimise design and motion so the task needs less actuator force."""
     warnings.showwarning = _show_warning
@@ -62,20 +65,25 @@ def optimize_command(
             problem = problem_from_spec(spec)
             x0 = problem.initial_guess()
         options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate)
+        nlp_options = nlp_options_for(mode) if solver is OptimizeSolver.IPOPT else None
         out = out or Path("runs") / f"{spec.name}-{mode.value}"
         recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run)
         peak0 = problem.peak_actuator_force(x0)[0]
         console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak force {peak0:.1f} N")
-        columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
-        with Progress(*columns, console=console, transient=False) as progress:
-            task = progress.add_task("starting", total=iterations)
+        if nlp_options is not None:  # one record: the NLP's result
+            result = solve_peak_force_nlp(problem, x0, nlp_options)
+            recorder.record_iteration(result.history[0], result.x)
+        else:
+            columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
+            with Progress(*columns, console=console, transient=False) as progress:
+                task = progress.add_task("starting", total=iterations)
 
-            def on_iteration(record, x) -> None:
-                recorder.record_iteration(record, x)
-                text = f"peak {record.peak_actuator_force:8.2f} N  E {record.constraint_error:.1e}"
-                progress.update(task, completed=record.iteration, description=text)
+                def on_iteration(record, x) -> None:
+                    recorder.record_iteration(record, x)
+                    text = f"peak {record.peak_actuator_force:8.2f} N  E {record.constraint_error:.1e}"
+                    progress.update(task, completed=record.iteration, description=text)
 
-            result = optimize(problem, x0, options, on_iteration=on_iteration)
+                result = optimize(problem, x0, options, on_iteration=on_iteration)
         recorder.finish(result)
     except ComorphError as error:
         _fail(str(error))
@@ -86,6 +94,10 @@ def optimize_command(
     console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))
     console.print(f"peak actuator force {peak0:.1f} N -> {final:.1f} N ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
     console.print(f"run record: {out}/result.json, history.jsonl, design.yaml")
+    if report:
+        from comorph.results.report import write_run_report  # matplotlib loads only here
+
+        console.print(f"report: {write_run_report(out)}")
 
 
 @app.command("show")
@@ -100,7 +112,7 @@ def show_command(runs: list[Path] = typer.Argument(..., metavar="RUN...", help="
 
 # Commands that live beside the stage they serve register themselves here, one line each:
 # a module defines `register(app: typer.Typer) -> None` and is listed below.
-COMMAND_MODULES: list[str] = []
+COMMAND_MODULES: list[str] = ["comorph.results.report_command", "comorph.results.export_command", "comorph.results.simulate_command"]
 
 
 def _register_commands() -> None:

@@ -211,7 +211,8 @@ def picture_figure(robot: Robot, targets: dict[str, np.ndarray], points: list[Dr
     axes_list = figure.subplots(1, len(points), squeeze=False)[0]
     for axes, point, geometry, colour in zip(axes_list, points, geometries, ("tab:red", "tab:blue", "tab:orange", "tab:green")):
         _draw_targets(axes, targets, frame, projection)
-        axes.plot(0.0, 0.0, "^", color="0.2", markersize=10, gid="base")
+        if not robot.floating:  # a fixed base sits at the world origin
+            axes.plot(0.0, 0.0, "^", color="0.2", markersize=10, gid="base")
         draw_robot(axes, geometry, projection, colour)
         axes.set_title(point.title, fontsize=10)
         axes.set_xlim(low[0] - margin, high[0] + margin)

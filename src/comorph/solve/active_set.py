@@ -4,9 +4,9 @@
 
 Each pass solves the equality-constrained problem with the inequalities of the working set
 treated as equalities, through one sparse LU of the KKT matrix [[I, E'], [E, -delta I]], then
-adds the violated inequalities and drops those whose multiplier has the wrong sign. In an edit
+adds the most violated inequality or drops one whose multiplier has the wrong sign. In an edit
 step few inequalities are active, so one or two factorizations usually settle it; if it does
-not settle within a few passes the caller falls back to ProxQP. Measured on the bundled
+not settle within a few passes the caller falls back to an interior-point solver (Clarabel). Measured on the bundled
 quadruped (578 variables, 508 equalities, 620 inequalities) it takes 15 ms where ProxQP takes
 110 ms (see README, "Speed").
 """
@@ -17,11 +17,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-REGULARIZATION = 1e-12  # on the multiplier block: tolerates dependent rows in E
+# On the multiplier block: makes the KKT matrix regular when rows of E depend on each other
+# (a planar leg's sideways foot row repeats the base rows); iterative refinement against the
+# unregularised system then removes the regularisation's error for a consistent system.
+REGULARIZATION = 1e-10
+REFINEMENT_STEPS = 5
 FEASIBILITY_TOLERANCE = 1e-9
 
 
-def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np.ndarray, max_passes: int = 12) -> np.ndarray | None:
+def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np.ndarray, max_passes: int = 20) -> np.ndarray | None:
     """u solving the QP, or None when the working set did not settle (use a general QP solver)."""
     n, m = A.shape[1], A.shape[0]
     G = sp.csr_matrix(G)
@@ -30,18 +34,24 @@ def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np
     for _ in range(max_passes):
         E = sp.vstack([A, G[working]], format="csc") if working else A
         rows = E.shape[0]
-        K = sp.bmat([[identity, E.T], [E, -REGULARIZATION * sp.identity(rows)]], format="csc")
+        K = sp.bmat([[identity, E.T], [E, None]], format="csc")
+        regularized = sp.bmat([[identity, E.T], [E, -REGULARIZATION * sp.identity(rows)]], format="csc")
+        rhs = np.concatenate([np.zeros(n), b, h[working]])
         try:
-            solution = spl.splu(K).solve(np.concatenate([np.zeros(n), b, h[working]]))
+            lu = spl.splu(regularized)
         except RuntimeError:  # singular KKT matrix
             return None
+        solution = lu.solve(rhs)
+        for _ in range(REFINEMENT_STEPS):
+            solution += lu.solve(rhs - K @ solution)
         u, multipliers = solution[:n], solution[n + m :]
         if working and multipliers.min() < -FEASIBILITY_TOLERANCE:
             working.pop(int(np.argmin(multipliers)))  # this bound pulls the wrong way: release it
             continue
         violation = G @ u - h
-        violated = [int(k) for k in np.flatnonzero(violation > FEASIBILITY_TOLERANCE) if k not in working]
-        if not violated:
+        violation[working] = 0.0
+        worst = int(np.argmax(violation)) if violation.size else 0
+        if not violation.size or violation[worst] <= FEASIBILITY_TOLERANCE:
             return u
-        working += violated
+        working.append(worst)  # one at a time: adding all violated rows overshoots and then unwinds
     return None

@@ -36,7 +36,7 @@ class StepWeights:
 
 
 class QPSolver(Enum):
-    ACTIVE_SET = "active-set"  # sparse KKT active set (solve/active_set.py), ProxQP as fallback
+    ACTIVE_SET = "active-set"  # sparse KKT active set (solve/active_set.py), Clarabel as fallback
     PROXQP = "proxqp"
     CLARABEL = "clarabel"
     OSQP = "osqp"
@@ -115,7 +115,9 @@ def solve_edit_step(
             u = solve_least_norm_qp(A_eq, b_eq - eq_y * t, G_in, h_in + in_y * t)
             if u is not None:
                 return u
-        fallback = QPSolver.PROXQP if solver is QPSolver.ACTIVE_SET else solver
+        # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of
+        # planar legs on a planned base (examples/quadruped_linear).
+        fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
         problem_qp = qpsolvers.Problem(P, np.zeros(len(free)), G_in, h_in + in_y * t, A_eq, b_eq - eq_y * t)
         options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
         solution = qpsolvers.solve_problem(problem_qp, solver=fallback.value, **options)

@@ -1,0 +1,208 @@
+"""The HTML report of a run: one self-contained file (images embedded as base64 PNG, styles inline,
+no link to anything outside it) that opens offline.
+
+It holds the Table-2 comparison (the rows `comorph show` prints), the critical actuator's profile,
+the design before and after (a table and a picture), every actuator's profile and stroke, the
+design, peak force and constraint error over the iterations of the run and the runs it continued,
+and the spec. Every figure is also written as PNG and SVG into a `figures/` folder beside it.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from dataclasses import dataclass
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from comorph import __version__
+from comorph.errors import ComorphError
+from comorph.model.robot import Robot, build_robot
+from comorph.plan.motion_plan import plan_from_spec
+from comorph.results.picture import design_picture
+from comorph.results.plots import (
+    actuator_profiles_figure,
+    actuator_stroke_figure,
+    constraint_error_figure,
+    critical_actuator_figure,
+    evolution_figure,
+    RunStretch,
+    run_chain,
+    save_figure,
+)
+from comorph.results.record import load_run
+from comorph.results.table import ComparisonRow, comparison_rows, run_label
+from comorph.spec import Spec, load_spec
+
+REPORT_FILE = "report.html"
+FIGURES_FOLDER = "figures"
+
+
+@dataclass(frozen=True)
+class ReportFigure:
+    name: str  # file stem in figures/
+    caption: str
+    png: bytes
+
+
+def _cell(value, text: str) -> str:
+    """A table cell that keeps the exact value next to the rounded text (for readers and tests)."""
+    if value is None:
+        return "<td></td>"
+    exact = repr(value) if isinstance(value, float) else str(value)
+    return f'<td data-value="{html.escape(exact)}">{html.escape(text)}</td>'
+
+
+def _table(table_id: str, headers: list[str], rows: list[ComparisonRow]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+    body = "".join(f"<tr><th>{html.escape(r.label)}</th>{''.join(_cell(v, t) for v, t in zip(r.values, r.cells()))}</tr>" for r in rows)
+    return f'<table id="{table_id}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+
+
+@dataclass(frozen=True)
+class ReportInputs:
+    """Everything the report shows, read once from the run directories."""
+
+    chain: list[RunStretch]  # the run reported on and the runs it continued, oldest first
+    run_dirs: list[Path]  # the Table-2 columns after the start: the chain's runs, then the compared ones
+    runs: list[dict]  # their result.json, in the same order
+    spec: Spec  # the spec of the run reported on
+    robot: Robot
+
+    @property
+    def main(self) -> dict:
+        return self.chain[-1].result
+
+    @property
+    def before(self) -> dict:
+        """The start of the chain: the design before any of its runs."""
+        return self.chain[0].result["initial"]
+
+    @property
+    def after(self) -> dict:
+        return self.main["final"]
+
+
+def load_report_inputs(run_dir: str | Path, compare: list[str | Path] = ()) -> ReportInputs:
+    chain = run_chain(run_dir)
+    run_dirs = [s.directory for s in chain]
+    for directory in compare:
+        if Path(directory).resolve() not in run_dirs:
+            run_dirs.append(Path(directory).resolve())
+    runs = [s.result for s in chain] + [load_run(d) for d in run_dirs[len(chain):]]
+    spec = load_spec(chain[-1].directory / "spec.yaml")
+    return ReportInputs(chain, run_dirs, runs, spec, build_robot(spec))
+
+
+def design_rows(inputs: ReportInputs) -> list[ComparisonRow]:
+    """Per design parameter: bounds, value before and after, and the change (m)."""
+    rows = []
+    for name, before in inputs.before["design"].items():
+        after = inputs.after["design"][name]
+        bounds = inputs.spec.parameters[name]
+        rows.append(ComparisonRow(name, [float(bounds.lower), float(bounds.upper), float(before), float(after), float(after - before)], ".4f"))
+    return rows
+
+
+def peak_rows(inputs: ReportInputs) -> list[ComparisonRow]:
+    """Per actuator: its peak |force| or |torque| before and after."""
+    before, after = inputs.before["peak_per_actuator"], inputs.after["peak_per_actuator"]
+    return [ComparisonRow(name, [float(before[name]), float(after[name])], ".1f") for name in inputs.main["actuators"]]
+
+
+def report_figures(inputs: ReportInputs, frame: int | None = None) -> list[tuple[str, str, Figure]]:
+    """(file stem, caption, figure) of every figure in the report."""
+    main, spec, before, after = inputs.main, inputs.spec, inputs.before, inputs.after
+    frames = len(main["times"])
+    if frame is not None and not 0 <= frame < frames:
+        raise ComorphError(f"--frame: {frame} is not a frame of this run; use 0 to {frames - 1}")
+    critical = after["peak_actuator"]
+    targets = plan_from_spec(spec).targets
+    shown = after["peak_frame"] if frame is None else frame
+    figures = [
+        ("critical_actuator", f"The profile of {critical}, the critical actuator at the end, for every design of the comparison (paper Figures 6 and 10).", critical_actuator_figure(inputs.runs, spec, critical)),
+        ("design_picture", f"The design before and after, at frame {shown}.", design_picture(inputs.robot, targets, main["times"], before, after, frame)),
+        ("actuator_profiles", "Every actuator's force or torque over the motion, before and after; the peak of each is starred.", actuator_profiles_figure(spec, main["times"], main["actuators"], before, after)),
+    ]
+    strokes = actuator_stroke_figure(spec, main["times"], before, after)
+    if strokes is not None:
+        figures.append(("actuator_strokes", "Every linear actuator's length over the motion, within its band [body length, body length + stroke] (grey).", strokes))
+    stretches = ", then ".join(s.label for s in inputs.chain)
+    figures.append(("evolution", f"Design parameters and peak actuator force over the iterations ({stretches}; paper Figure 7).", evolution_figure(inputs.chain, inputs.robot)))
+    figures.append(("constraint_error", "Constraint error E = sum of squared residuals after every accepted iteration.", constraint_error_figure(inputs.chain)))
+    return figures
+
+
+_STYLE = """
+body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; }
+td { text-align: right; font-variant-numeric: tabular-nums; }
+thead th { background: #f2f2f2; }
+tbody th { text-align: left; font-weight: normal; }
+figure { margin: 1.5em 0; }
+figure img { max-width: 100%; }
+figcaption { color: #555; font-size: 0.9em; }
+pre { background: #f7f7f7; padding: 1em; overflow-x: auto; font-size: 0.85em; }
+"""
+
+
+def _figure_html(figure: ReportFigure) -> str:
+    data = base64.b64encode(figure.png).decode("ascii")
+    return f'<figure id="{figure.name}"><img alt="{html.escape(figure.caption)}" src="data:image/png;base64,{data}"><figcaption>{html.escape(figure.caption)}</figcaption></figure>'
+
+
+def report_html(inputs: ReportInputs, figures: list[ReportFigure]) -> str:
+    main, chain = inputs.main, inputs.chain
+    by_name = {f.name: f for f in figures}
+    columns, design, summary = comparison_rows(inputs.runs)
+    run_rows = "".join(
+        f"<tr><th>{html.escape(str(d))}</th><td>{html.escape(run_label(r))}</td><td>{html.escape(str(r['status']))}</td>"
+        f"<td>{r['iterations']}</td><td>{html.escape(str(r['stop_reason']))}</td><td>{html.escape(r.get('message') or '')}</td></tr>"
+        for d, r in zip(inputs.run_dirs, inputs.runs)
+    )
+    missing = chain[0].result.get("from_run")
+    chain_note = f"<p>The first run shown continued {html.escape(missing)}, whose record is no longer there (moved, deleted or overwritten); its iterations are not shown.</p>" if missing else ""
+    sections = [
+        f"<h1>{html.escape(main['spec_name'])}: co-design report</h1>",
+        "<p>The run reported on, the runs it continued, and the runs compared with it:</p>",
+        f'<table id="runs"><thead><tr><th>run</th><th>mode</th><th>status</th><th>iterations</th><th>stop reason</th><th>message</th></tr></thead><tbody>{run_rows}</tbody></table>',
+        "<h2>Comparison (paper Table 2)</h2>",
+        "<p>Design parameters in m; peak actuator force in N (N m for servos).</p>",
+        _table("comparison", [""] + [c.label for c in columns], design + summary),
+        _figure_html(by_name["critical_actuator"]),
+        "<h2>Design before and after</h2>",
+        f"<p>Before: the start of {html.escape(str(chain[0].directory))}; after: the end of {html.escape(str(chain[-1].directory))}. Values in m.</p>",
+        _table("design", ["parameter", "lower", "upper", "before", "after", "change"], design_rows(inputs)),
+        _figure_html(by_name["design_picture"]),
+        "<h2>Actuators</h2>",
+        _table("peaks", ["actuator", "peak before", "peak after"], peak_rows(inputs)),
+        *[_figure_html(by_name[n]) for n in ("actuator_profiles", "actuator_strokes") if n in by_name],
+        "<h2>Iterations</h2>",
+        chain_note,
+        _figure_html(by_name["evolution"]),
+        _figure_html(by_name["constraint_error"]),
+        "<h2>Spec</h2>",
+        f"<pre>{html.escape((chain[-1].directory / 'spec.yaml').read_text())}</pre>",
+        f"<footer><p>Written by comorph {html.escape(__version__)}.</p></footer>",
+    ]
+    body = "\n".join(s for s in sections if s)
+    return f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(main["spec_name"])} report</title><style>{_STYLE}</style></head>\n<body>\n{body}\n</body></html>\n'
+
+
+def write_report(run_dir: str | Path, compare: list[str | Path] = (), out: str | Path | None = None, frame: int | None = None) -> Path:
+    """Write the report of run_dir (compared with `compare`) to `out` (default run_dir/report.html),
+    and every figure as PNG and SVG into figures/ beside it. Returns the report's path."""
+    inputs = load_report_inputs(run_dir, compare)
+    out = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figures_dir = out.parent / FIGURES_FOLDER
+    figures = [ReportFigure(name, caption, save_figure(figure, figures_dir / name)["png"]) for name, caption, figure in report_figures(inputs, frame)]
+    out.write_text(report_html(inputs, figures))
+    return out
+
+
+def write_run_report(run_dir: str | Path) -> Path:
+    """The report a run writes at its end: run_dir/report.html and run_dir/figures/."""
+    return write_report(run_dir)

@@ -1,0 +1,184 @@
+"""A minimax force-driven strategy: lower every actuator force near the peak at once.
+
+The paper's rule pins the single largest force and asks for 1 % less; the other forces are
+free, so the next-largest one often rises past it and the peak falls slowly or stalls (the
+paper's section 6: "may require many iterations ... or even fall into sub-optimal solutions").
+Here nothing is pinned. The step asks that every force, at every frame, end within a band
+below the current peak:
+
+    min dx' S dx   s.t.  A1 dx = -r,  A2 dx >= -g + margin,
+                         |tau + dtau| <= (1 - rate) peak   (every force near the peak, any frame)
+
+so all forces within `rate` of the peak come down together and the peak falls by `rate` per
+accepted step (forces more than 10 % below the peak get no row; see CANDIDATE_SHARE). When that band is out of reach, an LP finds the largest reachable share theta
+of it (band (1 - theta rate) peak) and the step takes 0.99 theta, as the edit step does.
+Retraction, acceptance (E and inequality check) and halving are those of Algorithm 1, with one
+more condition: the peak after the retraction must be below the peak before (a descent check;
+near a toggle or singular pose the linearisation can be poor enough that a step raises it).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from comorph.errors import ComorphError
+from comorph.problem.problem import CoDesignProblem
+from comorph.solve.active_set import solve_least_norm_qp
+from comorph.solve.edit_step import INEQUALITY_MARGIN, EditStep, Linearization, QPSolver, StepWeights, largest_reachable_fraction, weight_vector
+from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult, StopReason, point_record
+from comorph.solve.retraction import retract
+from comorph.solve.strategies import EditMode
+
+# Forces within this share of the peak (or 3 rates, if more) get a band row.
+CANDIDATE_SHARE = 0.1
+
+
+def solve_minimax_step(
+    problem: CoDesignProblem,
+    lin: Linearization,
+    x: np.ndarray,
+    rate: float,
+    pin_design: bool = False,
+    weights: StepWeights = StepWeights(),
+    solver: QPSolver = QPSolver.ACTIVE_SET,
+) -> EditStep:
+    """The smallest step (in S) that brings every actuator force within (1 - rate) of the peak."""
+    layout = problem.layout
+    n = layout.size
+    free = layout.motion_index if pin_design else np.arange(n)
+    peak = problem.peak_actuator_force(x)[0]
+    tau = x[layout.tau_index.ravel()]
+    # Band rows only for forces near the peak, on their own side (+ or -): a force further below
+    # could not reach the band in one step of this size, and the descent check after the
+    # retraction would reject the step if one did. Fewer, relevant rows keep the QP well posed.
+    candidates = np.flatnonzero(np.abs(tau) >= (1.0 - max(CANDIDATE_SHARE, 3.0 * rate)) * peak)
+    sign = np.where(tau[candidates] >= 0.0, 1.0, -1.0)
+    position = np.full(n, -1)
+    position[free] = np.arange(len(free))
+    tau_columns = position[layout.tau_index.ravel()[candidates]]
+    select = sp.csc_matrix((sign, (np.arange(len(candidates)), tau_columns)), shape=(len(candidates), len(free)))
+
+    A1z, A2z = lin.A1[:, free], lin.A2[:, free]
+    b_eq, h_in = -lin.r, lin.g - INEQUALITY_MARGIN
+    # Band rows as G dz <= h_band - theta * rate * peak:  sign * dtau <= peak - sign * tau.
+    band = select
+    h_band = peak - sign * tau[candidates]
+    shrink = np.full(len(candidates), rate * peak)
+
+    scale = sp.diags(1.0 / np.sqrt(weight_vector(problem, weights)[free]), format="csc")
+    A_eq = sp.csc_matrix(A1z @ scale)
+    G_in = sp.vstack([-A2z @ scale, band @ scale], format="csc")
+    P = sp.identity(len(free), format="csc") * 2.0
+
+    def solve(h: np.ndarray) -> np.ndarray | None:
+        """u = sqrt(S) dz by the chosen solver, falling back to ProxQP as the edit step does."""
+        if solver is QPSolver.ACTIVE_SET:
+            u = solve_least_norm_qp(A_eq, b_eq, G_in, h)
+            if u is not None:
+                return u
+        fallback = QPSolver.PROXQP if solver is QPSolver.ACTIVE_SET else solver
+        options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
+        solution = qpsolvers.solve_problem(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b_eq), solver=fallback.value, **options)
+        if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
+            return None
+        return solution.x
+
+    def qp(theta: float) -> np.ndarray | None:
+        u = solve(np.concatenate([h_in, h_band - theta * shrink]))
+        if u is None:
+            return None
+        dz = scale @ u
+        # Accept only a solution that really satisfies the linearised constraints.
+        if np.abs(A1z @ dz - b_eq).max(initial=0.0) > 1e-7:
+            return None
+        if (-A2z @ dz - h_in).max(initial=0.0) > 1e-7 or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > 1e-7:
+            return None
+        dx = np.zeros(n)
+        dx[free] = dz
+        return dx
+
+    dx = qp(1.0)
+    if dx is not None:
+        return EditStep(dx, 1.0, True, "full step")
+    # (A QP failure below is returned as reachable without dx: the caller tries a smaller band.
+    # Near a minimax point many band rows are active at once and ProxQP can fail to converge.)
+    # largest_reachable_fraction takes rows -A dz - in_y t <= h: band rows are G dz + shrink t <= h_band.
+    theta = largest_reachable_fraction(A1z, np.zeros(len(b_eq)), b_eq, sp.vstack([A2z, -band], format="csc"), np.concatenate([np.zeros(len(h_in)), -shrink]), np.concatenate([h_in, h_band]))
+    if theta <= 0.0:
+        return EditStep(None, 0.0, False, "no actuator force can come down from here (linearised constraints block it)")
+    if theta >= 1.0:  # the whole band is feasible: the QP solver, not the constraints, failed
+        return EditStep(None, 0.0, True, f"the QP solver ({solver.value}) failed although the band is reachable")
+    theta *= 0.99  # back off from the LP's vertex so the QP is strictly feasible
+    dx = qp(theta)
+    if dx is None:
+        return EditStep(None, 0.0, True, f"the QP solver ({solver.value}) failed for the largest reachable band")
+    return EditStep(dx, theta, True, f"only {theta:.1%} of the requested band is reachable; took that")
+
+
+def optimize_minimax(
+    problem: CoDesignProblem,
+    x0: np.ndarray,
+    options: OptimizeOptions = OptimizeOptions(),
+    on_iteration: Callable[[IterationRecord, np.ndarray], None] | None = None,
+) -> OptimizeResult:
+    """Algorithm 1 with minimax steps: FORCE mode moves design and motion, MOTION mode only motion."""
+    if options.mode is EditMode.PARAMETER:
+        raise ComorphError("the minimax strategy lowers the peak force; use it with mode force or motion")
+    if not 0.0 < options.rate < 1.0:
+        raise ComorphError(f"rate: {options.rate} is not a fraction in (0, 1); use e.g. 0.01 for -1 % per step")
+    pin_design = options.mode is EditMode.MOTION
+    start = point_record(problem, x0, 0)
+    if start.constraint_error > options.error_threshold or start.inequality_violation > options.inequality_tolerance:
+        raise ComorphError(
+            f"the starting point violates the constraints (E = {start.constraint_error:.3g}, "
+            f"worst inequality {start.inequality_violation:.3g}); re-create it from the spec"
+        )
+    x = x0.copy()
+    history: list[IterationRecord] = []
+    for iteration in range(1, options.iterations + 1):
+        peak = problem.peak_actuator_force(x)[0]
+        description = f"every actuator force within {peak:.4g} N by -{options.rate:.0%}"
+        t0 = time.perf_counter()
+        lin = Linearization.at(problem, x)
+        timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
+        scale, accepted, failure, message = 1.0, None, StopReason.UNREACHABLE, ""
+        while scale >= options.min_fraction:
+            t0 = time.perf_counter()
+            step = solve_minimax_step(problem, lin, x, options.rate * scale, pin_design, options.weights, options.solver)
+            timings["qp"] += time.perf_counter() - t0
+            if not step.reachable:
+                failure, message = StopReason.UNREACHABLE, step.message
+                break
+            if step.dx is None:  # the QP solver failed: try half the band, as after a failed retraction
+                failure, message = StopReason.UNREACHABLE, f"{step.message} at {scale:.3g} of the band"
+                scale /= 2.0
+                continue
+            t0 = time.perf_counter()
+            candidate = retract(problem, x + step.dx)
+            error = problem.constraint_error(candidate)
+            violation = problem.inequality_violation(candidate)
+            timings["retraction"] += time.perf_counter() - t0
+            new_peak = problem.peak_actuator_force(candidate)[0]
+            if error <= options.error_threshold and violation <= options.inequality_tolerance and new_peak < peak:
+                accepted = (candidate, scale * step.fraction, step.message)
+                break
+            failure = StopReason.ERROR_THRESHOLD
+            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g}, peak {new_peak:.4g} N at {scale:.3g} of the band"
+            scale /= 2.0
+        if accepted is None:
+            return OptimizeResult(x0, x, history, failure, f"{description}: {message}")
+        x, fraction, step_message = accepted
+        if scale < 1.0:
+            step_message = f"retraction failed for larger steps; took {fraction:.1%} of the requested band"
+        record = point_record(problem, x, iteration, description, fraction, step_message, timings)
+        history.append(record)
+        if on_iteration is not None:
+            on_iteration(record, x)
+        if fraction < options.min_fraction:
+            return OptimizeResult(x0, x, history, StopReason.STALLED, f"{description}: {step_message}")
+    return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")

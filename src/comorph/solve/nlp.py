@@ -1,0 +1,228 @@
+"""The monolithic NLP baseline: minimise the peak actuator force with IPOPT, design free or fixed.
+
+The same residuals as equalities (equation of motion with contact forces, end-effector and base
+tracking, cyclic motion), the same inequalities (joint limits, design and plan-scale bounds as
+variable bounds; per-frame actuator limits such as strokes and the friction pyramids as
+constraint rows), and the peak in epigraph form:
+
+    min t   s.t.  r(x) = 0,  g(x) >= margin,  -t <= tau_ik <= t  for every frame i and actuator k.
+
+Built in CasADi SX from the robot's functions and the problem's finite-difference stencils, so
+IPOPT gets exact Jacobians and Hessians (MUMPS as linear solver). It starts from the same point
+as the edit loop and returns a result value; the problem is not changed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+
+import casadi as ca
+import numpy as np
+
+from comorph.errors import ComorphError
+from comorph.problem.inequalities import DesignBounds, FrictionPyramid, JointLimits, PerFrameBounds, PlanScaleBounds
+from comorph.problem.problem import CoDesignProblem
+from comorph.problem.residuals import BaseTracking, CyclicMotion, EndEffectorTracking, EquationOfMotion, contact_point_rows
+from comorph.solve.optimize import IterationRecord, point_record
+from comorph.solve.strategies import EditMode
+
+
+class OptimizeSolver(str, Enum):
+    """Which solver `comorph optimize` runs."""
+
+    EDIT = "edit"  # Algorithm 1: edit steps on the constraint manifold
+    IPOPT = "ipopt"  # one monolithic NLP, minimising the peak force
+
+
+class NLPStopReason(str, Enum):
+    SOLVED = "IPOPT found a local optimum"
+    ACCEPTABLE = "IPOPT stopped at an acceptable point (looser tolerances)"
+    ITERATION_LIMIT = "IPOPT reached its iteration limit"
+    FAILED = "IPOPT failed"
+
+
+@dataclass(frozen=True)
+class NLPOptions:
+    pin_design: bool = False  # True: motion only, the design stays at the start's
+    tolerance: float = 1e-9  # IPOPT's tol (scaled KKT error)
+    constraint_tolerance: float = 1e-10  # IPOPT's constr_viol_tol (N m, m, rad)
+    # Keep per-frame inequality rows this far inside their bounds (m or rad): IPOPT may leave an
+    # active row violated by up to its constraint tolerance, and the check allows only 1e-9.
+    inequality_margin: float = 1e-8
+    max_iterations: int = 3000
+    print_level: int = 0
+
+
+@dataclass
+class NLPResult:
+    x: np.ndarray
+    peak_actuator_force: float
+    constraint_error: float  # E = sum r^2, re-evaluated by the problem
+    inequality_violation: float  # re-evaluated by the problem
+    build_time: float  # s: symbolic NLP and IPOPT set-up
+    solve_time: float  # s: IPOPT itself
+    status: str  # IPOPT's return status
+    stop_reason: NLPStopReason
+    iterations: int
+    message: str
+    history: list[IterationRecord] = field(default_factory=list)  # one record: the NLP's result
+
+    @property
+    def time(self) -> float:
+        return self.build_time + self.solve_time
+
+    @property
+    def success(self) -> bool:
+        return self.stop_reason in (NLPStopReason.SOLVED, NLPStopReason.ACCEPTABLE)
+
+
+@dataclass(frozen=True)
+class SymbolicConstraints:
+    """The problem's constraints as SX of one symbol vector x (the problem's layout)."""
+
+    x: ca.SX
+    residuals: ca.SX  # in the order of problem.equalities
+    bounded: ca.SX  # per-frame bounded expressions (strokes, servo angles, ...)
+    bounded_lower: np.ndarray
+    bounded_upper: np.ndarray
+    variable_lower: np.ndarray  # joint limits and design bounds, -inf/inf elsewhere
+    variable_upper: np.ndarray
+    margins: ca.SX  # every inequality margin, in the order of problem.inequalities (for checks)
+
+
+def _residual_expressions(problem: CoDesignProblem, x: ca.SX) -> list[ca.SX]:
+    """Every equality residual set as SX of x, row for row as problem.equalities computes it."""
+    robot, layout, plan = problem.robot, problem.layout, problem.plan
+    design = x[layout.design_index.tolist()]
+    q = [x[row.tolist()] for row in layout.q_index]
+    tau = [x[row.tolist()] for row in layout.tau_index]
+    kappa = x[layout.plan_scale_index.tolist()] if layout.plan_scale else ca.DM.ones(3)
+    forces = [ca.vertcat(*[x[int(k)] if k >= 0 else ca.SX(0) for k in row.ravel()]) for row in layout.contact_force_index]
+    if layout.n_contacts:
+        points = robot.end_effector_expression[contact_point_rows(robot, plan)]
+        contact_jacobian = ca.Function("contact_jacobian", [robot.q, robot.p], [ca.jacobian(points, robot.q)])
+    parts = []
+    for s in problem.equalities.sets:
+        if isinstance(s, EquationOfMotion):
+            for i in range(layout.frames):
+                window = [q[f] for f in s.stencil[i]]
+                qd = sum(w * qf for w, qf in zip(s.velocity_weights[i], window))
+                qdd = sum(w * qf for w, qf in zip(s.acceleration_weights[i], window))
+                residual = robot.inverse_dynamics(q[i], qd, qdd, design) - robot.moment_arms(q[i], design) @ tau[i]
+                if layout.n_contacts:
+                    residual = residual - contact_jacobian(q[i], design).T @ forces[i]
+                parts.append(residual)
+        elif isinstance(s, EndEffectorTracking):
+            scale = ca.vertcat(*[kappa[int(a)] for a in s.axes]) if len(s.axes) else ca.SX(0, 1)
+            for i in range(layout.frames):
+                parts.append(robot.end_effector_positions(q[i], design)[s.tracked_rows.tolist()] - scale * s.targets[i])
+        elif isinstance(s, BaseTracking):
+            for i in range(layout.frames):
+                parts.append(q[i][:6] - ca.vertcat(kappa * s.targets[i, :3], s.targets[i, 3:]))
+        elif isinstance(s, CyclicMotion):
+            parts.append(x[s.first.tolist()] - x[s.last.tolist()])
+        else:
+            raise ComorphError(f"the NLP baseline does not know the residual set '{s.name}'; add it to comorph.solve.nlp")
+    return parts
+
+
+def symbolic_constraints(problem: CoDesignProblem) -> SymbolicConstraints:
+    layout = problem.layout
+    x = ca.SX.sym("x", layout.size)
+    residuals = ca.vertcat(*_residual_expressions(problem, x))
+    q_matrix = ca.horzcat(*[x[row.tolist()] for row in layout.q_index])  # nq x frames
+    design = x[layout.design_index.tolist()]
+    variable_lower, variable_upper = np.full(layout.size, -np.inf), np.full(layout.size, np.inf)
+    bounded, lower, upper, margins = [], [], [], []
+    for s in problem.inequalities.sets:
+        if isinstance(s, (JointLimits, DesignBounds, PlanScaleBounds)):
+            variable_lower[s.lower_index] = s.lower
+            variable_upper[s.upper_index] = s.upper
+            margins += [x[s.lower_index.tolist()] - s.lower, s.upper - x[s.upper_index.tolist()]]
+        elif isinstance(s, PerFrameBounds):
+            values = s._value(q_matrix, design)  # k x frames: the set's own expression of (q, p)
+            for i in range(layout.frames):
+                bounded.append(values[:, i])
+                lower.append(s.lower)
+                upper.append(s.upper)
+                margins += [values[:, i] - s.lower, s.upper - values[:, i]]
+        elif isinstance(s, FrictionPyramid):
+            for index in s.index:  # one stance contact force: G f >= 0
+                rows = ca.mtimes(ca.DM(s.G), x[index.tolist()])
+                bounded.append(rows)
+                lower.append(np.zeros(rows.numel()))
+                upper.append(np.full(rows.numel(), np.inf))
+                margins.append(rows)
+        else:
+            raise ComorphError(f"the NLP baseline does not know the inequality set '{s.name}'; add it to comorph.solve.nlp")
+    return SymbolicConstraints(
+        x, residuals, ca.vertcat(*bounded) if bounded else ca.SX(0, 1),
+        np.concatenate(lower) if lower else np.zeros(0), np.concatenate(upper) if upper else np.zeros(0),
+        variable_lower, variable_upper, ca.vertcat(*margins) if margins else ca.SX(0, 1),
+    )
+
+
+def nlp_options_for(mode: EditMode) -> NLPOptions:
+    """The NLP that matches an edit mode: co-design (force) or motion only."""
+    if mode is EditMode.PARAMETER:
+        raise ComorphError("--solver ipopt minimises the peak actuator force; use it with --mode force or --mode motion")
+    return NLPOptions(pin_design=mode is EditMode.MOTION)
+
+
+def _stop_reason(status: str) -> NLPStopReason:
+    if status == "Solve_Succeeded":
+        return NLPStopReason.SOLVED
+    if status == "Solved_To_Acceptable_Level":
+        return NLPStopReason.ACCEPTABLE
+    if status == "Maximum_Iterations_Exceeded":
+        return NLPStopReason.ITERATION_LIMIT
+    return NLPStopReason.FAILED
+
+
+def solve_peak_force_nlp(problem: CoDesignProblem, x0: np.ndarray, options: NLPOptions = NLPOptions()) -> NLPResult:
+    """Minimise the peak actuator force over the whole motion with IPOPT, from x0."""
+    layout = problem.layout
+    t_build = time.perf_counter()
+    c = symbolic_constraints(problem)
+    peak0 = problem.peak_actuator_force(x0)[0]
+    scale = max(peak0, 1e-9)  # objective t / peak0: order one at the start
+    t = ca.SX.sym("t")
+    tau = c.x[layout.tau_index.ravel().tolist()]
+    n_tau, n_eq, n_bounded = tau.numel(), c.residuals.numel(), c.bounded.numel()
+    g = ca.vertcat(c.residuals, c.bounded, tau - t, tau + t)
+    margin = options.inequality_margin
+    lbg = np.concatenate([np.zeros(n_eq), c.bounded_lower + margin, np.full(n_tau, -np.inf), np.zeros(n_tau)])
+    ubg = np.concatenate([np.zeros(n_eq), c.bounded_upper - margin, np.zeros(n_tau), np.full(n_tau, np.inf)])
+    lbx = np.concatenate([c.variable_lower, [0.0]])
+    ubx = np.concatenate([c.variable_upper, [np.inf]])
+    if options.pin_design:
+        design = layout.design(x0)
+        lbx[layout.design_index] = design
+        ubx[layout.design_index] = design
+    ipopt = {
+        "print_level": options.print_level, "sb": "yes", "linear_solver": "mumps",
+        "tol": options.tolerance, "constr_viol_tol": options.constraint_tolerance,
+        "max_iter": options.max_iterations, "bound_relax_factor": 0.0,
+    }
+    solver = ca.nlpsol("peak_force", "ipopt", {"x": ca.vertcat(c.x, t), "f": t / scale, "g": g}, {"ipopt": ipopt, "print_time": False, "show_eval_warnings": False})
+    # (Evaluation warnings off: IPOPT backs off from points where, e.g., a four-bar cannot close.)
+    build_time = time.perf_counter() - t_build
+
+    t_solve = time.perf_counter()
+    start = np.concatenate([x0, [peak0]])
+    solution = solver(x0=np.clip(start, lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_time = time.perf_counter() - t_solve
+    stats = solver.stats()
+    x = solution["x"].full().ravel()[: layout.size]
+    status = str(stats.get("return_status", "unknown"))
+    reason = _stop_reason(status)
+    iterations = int(stats.get("iter_count", 0))
+    message = f"IPOPT: {status} after {iterations} iterations in {solve_time:.3g} s"
+    record = point_record(problem, x, 1, request="minimise the peak actuator force (IPOPT, epigraph form)", message=message, timings={"ipopt": solve_time, "set-up": build_time})
+    return NLPResult(
+        x=x, peak_actuator_force=record.peak_actuator_force, constraint_error=record.constraint_error,
+        inequality_violation=record.inequality_violation, build_time=build_time, solve_time=solve_time,
+        status=status, stop_reason=reason, iterations=iterations, message=message, history=[record],
+    )
