@@ -1,23 +1,25 @@
 """The paper's Table 4 on the large quadruped with linear actuators (examples/quadruped_linear).
 
-    python benchmarks/quadruped_tables.py [--iterations 300] [--solver clarabel]
+    python benchmarks/quadruped_tables.py [--iterations 300] [--solver active-set|clarabel|proxqp|osqp]
 
 Rows: the initial design on both tasks; force-driven co-design on the slow task (slow.yaml,
 0.15 m step) and on the fast task (fast.yaml, 1.0 m step), each from its spec's initial point;
 and the paper's cross-validation: each optimised design, substituted into the other task's
 spec, gets its motion from inverse kinematics and then re-optimised with the design pinned
 (EditMode.MOTION). A design whose IK fails on the other task is reported as infeasible with the
-error. Every point is re-checked by a fresh problem built from its spec (E, every inequality
-including stroke, joint limits and friction pyramids) before it is printed. Also prints the
-facts the example's README quotes (mass, moment arms, stroke use). Prints Markdown tables.
+error and, from IK with the strokes relaxed, the actuator whose range of motion it lacks. Every
+point is re-checked by a fresh problem built from its spec (E, every inequality including
+stroke, joint limits and friction pyramids) before it is printed. Also prints the facts the
+example's README quotes (mass, moment arms, stroke use). Prints Markdown tables.
 
-The QP solver defaults to Clarabel: this robot's tracking rows are linearly dependent (see the
-README of the example), which the active-set solver's ProxQP fallback does not survive.
+The QP solver is the edit step's default unless --solver names another (the optimised designs
+depend on it a little, see the example's README).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 from dataclasses import dataclass
 
@@ -26,6 +28,7 @@ import numpy as np
 import comorph
 from comorph import EditMode, OptimizeOptions, QPSolver
 from comorph.examples import bundled_spec
+from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.results.record import design_spec
 
 TASKS = ("slow", "fast")
@@ -79,15 +82,32 @@ def optimise(problem, x0, mode: EditMode, iterations: int, solver: QPSolver) -> 
     return Point(problem, result.x, len(result.history), result.stop_reason.value, time.perf_counter() - t0)
 
 
-def on_other_task(point: Point, task: str) -> tuple[comorph.Spec, comorph.CoDesignProblem, np.ndarray]:
-    """The other task's spec with this point's design (its own IK seed kept), its problem and IK start;
-    raises ComorphError when the design cannot reach the other task's plan."""
+def other_task_data(point: Point, task: str) -> dict:
+    """The other task's spec, as data, with this point's design (the task's own IK seed kept)."""
     spec = spec_of(task)
     data = design_spec(spec, point.problem, point.x)
     data["task"]["initial_pose_deg"] = spec.task.initial_pose_deg
-    other = comorph.parse_spec(data)
-    problem = comorph.problem_from_spec(other)
-    return other, problem, problem.initial_guess()
+    return data
+
+
+def missing_range(data: dict) -> str:
+    """Which actuator lacks range: IK with every stroke relaxed, against the real strokes."""
+    relaxed = copy.deepcopy(data)
+    for actuator in relaxed["actuators"]:
+        actuator["body_length"], actuator["stroke"] = 0.01, 2.0
+    problem = comorph.problem_from_spec(comorph.parse_spec(relaxed))
+    design = problem.robot.design_values
+    lengths = np.array([problem.robot.actuator_lengths(q, design).full().ravel() for q in inverse_kinematics(problem.robot, problem.plan, design)])
+    real = data["actuators"]
+    excess = [max(a["body_length"] - lengths[:, k].min(), lengths[:, k].max() - a["body_length"] - a["stroke"]) for k, a in enumerate(real)]
+    k = int(np.argmax(excess))
+    if excess[k] <= 0:
+        return "with relaxed strokes IK stays inside every stroke (a joint limit blocks it)"
+    a = real[k]
+    return (
+        f"with relaxed strokes IK needs {a['name']} from {lengths[:, k].min():.3f} to {lengths[:, k].max():.3f} m, "
+        f"its stroke is {a['body_length']:.2f} to {a['body_length'] + a['stroke']:.2f} m"
+    )
 
 
 def mean_arm(point: Point, actuator: str, joint: str) -> float:
@@ -115,7 +135,7 @@ def facts(initial: dict[str, Point]) -> str:
     return "\n".join(lines + [""])
 
 
-def run(iterations: int = 300, solver: QPSolver = QPSolver.CLARABEL) -> str:
+def run(iterations: int = 300, solver: QPSolver = OptimizeOptions().solver) -> str:
     """Every table, as Markdown."""
     start = time.perf_counter()
 
@@ -132,10 +152,13 @@ def run(iterations: int = 300, solver: QPSolver = QPSolver.CLARABEL) -> str:
         optimised[task] = optimise(initial[task].problem, initial[task].x, EditMode.FORCE, iterations, solver)
         check(optimised[task], specs[task])
     for task, other in (("slow", "fast"), ("fast", "slow")):
+        data = other_task_data(optimised[task], other)
+        other_spec = comorph.parse_spec(data)
+        problem = comorph.problem_from_spec(other_spec)
         try:
-            other_spec, problem, x0 = on_other_task(optimised[task], other)
+            x0 = problem.initial_guess()
         except comorph.ComorphError as error:
-            cross[task] = str(error)
+            cross[task] = f"{error}; {missing_range(data)}"
             continue
         start_point = Point(problem, x0)
         reason = invalidity(start_point, other_spec)
@@ -146,9 +169,7 @@ def run(iterations: int = 300, solver: QPSolver = QPSolver.CLARABEL) -> str:
         check(cross[task][1], other_spec)
 
     def peak_cell(entry) -> str:
-        if isinstance(entry, str):
-            return f"infeasible ({entry})"
-        return f"{entry.peak:.0f}"
+        return "infeasible (see Runs)" if isinstance(entry, str) else f"{entry.peak:.0f}"
 
     lines = ["### Table 4: large quadruped, peak actuator force", ""]
     lines.append("| design | " + " | ".join(n.replace("_", " ") + " (cm)" for n in LENGTHS) + " | " + " | ".join(f"{label} (cm)" for label, _, _ in ARMS) + " | slow walking (N) | fast walking (N) |")
@@ -166,12 +187,11 @@ def run(iterations: int = 300, solver: QPSolver = QPSolver.CLARABEL) -> str:
 
     lines += ["### Runs", "", "| run | task | start peak (N) | final peak (N) | change | critical | front / rear peak (N) | iterations | stop | time (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
     runs = [(f"co-design on {t}", t, initial[t], optimised[t]) for t in TASKS]
-    for task, other in (("slow", "fast"), ("fast", "slow")):
-        if isinstance(cross[task], str):
-            lines.append(f"| {task} design, motion only | {other} | infeasible | | | | | | {cross[task]} | |")
-        else:
-            runs.append((f"{task} design, motion only", other, *cross[task]))
+    runs += [(f"{t} design, motion only", other, *((None, cross[t]) if isinstance(cross[t], str) else cross[t])) for t, other in (("slow", "fast"), ("fast", "slow"))]
     for label, task, first, last in runs:
+        if isinstance(last, str):
+            lines.append(f"| {label} | {task} | infeasible | | | | | | {last} | |")
+            continue
         groups = last.problem.peak_per_group(last.x)
         change = 100 * (last.peak - first.peak) / first.peak
         lines.append(
@@ -191,7 +211,7 @@ def run(iterations: int = 300, solver: QPSolver = QPSolver.CLARABEL) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=300)
-    parser.add_argument("--solver", type=QPSolver, default=QPSolver.CLARABEL, choices=list(QPSolver))
+    parser.add_argument("--solver", type=QPSolver, default=OptimizeOptions().solver, choices=list(QPSolver))
     args = parser.parse_args()
     print(run(args.iterations, args.solver))
 

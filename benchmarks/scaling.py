@@ -152,6 +152,8 @@ def run(iterations: int = 5, paper_iterations: int = 1, paper_max_variables: int
         paper_sizes = [f for f in FRAMES if (links, f) in paper]
         if paper_sizes:
             by_frames.loglog(paper_sizes, [paper[links, f] * 1e3 for f in paper_sizes], "s--", color=colour, label=f"paper pipeline, {links} links")
+    by_frames.set_xticks(FRAMES, [str(f) for f in FRAMES])
+    by_frames.minorticks_off()
     by_frames.set_xlabel("frames")
     by_frames.set_ylabel("time per iteration (ms)")
     by_frames.legend(fontsize=6, ncol=2)
@@ -163,6 +165,8 @@ def run(iterations: int = 5, paper_iterations: int = 1, paper_max_variables: int
         paper_sizes = [n for n in LINKS if (n, frames) in paper]
         if paper_sizes:
             by_links.loglog(paper_sizes, [paper[n, frames] * 1e3 for n in paper_sizes], "s--", color=colour, label=f"paper pipeline, {frames} frames")
+    by_links.set_xticks(LINKS, [str(n) for n in LINKS])
+    by_links.minorticks_off()
     by_links.set_xlabel("links")
     by_links.set_ylabel("time per iteration (ms)")
     by_links.legend(fontsize=6, ncol=2)

@@ -93,3 +93,23 @@ def test_every_bundled_example_is_valid_at_its_start():
         x0 = problem.initial_guess()
         assert problem.constraint_error(x0) <= 1e-12 and problem.inequality_violation(x0) == 0.0, path
         assert yaml.safe_load(path.read_text())["name"] == problem.robot.name
+
+
+def test_a_continued_run_never_overwrites_the_run_it_continues(force_run):
+    before = (force_run / "history.jsonl").read_text()
+    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--from-run", str(force_run), "--out", str(force_run), "--iterations", "1"], capture_output=True, text=True)
+    assert run.returncode == 2 and "is the run this one continues" in run.stderr and "Traceback" not in run.stderr
+    assert (force_run / "history.jsonl").read_text() == before
+
+
+def test_the_default_run_directory_never_replaces_an_earlier_run(tmp_path):
+    for _ in range(2):
+        comorph_cli("optimize", "--iterations", 1, "--no-report", cwd=tmp_path)
+    runs = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert runs == ["manipulator_linear-force", "manipulator_linear-force-2"]
+
+
+def test_show_refuses_a_directory_that_is_not_a_run_in_one_line(tmp_path):
+    (tmp_path / "result.json").write_text("[1, 2]")
+    run = subprocess.run([sys.executable, "-m", "comorph", "show", str(tmp_path)], capture_output=True, text=True)
+    assert run.returncode == 2 and "is not a comorph run record" in run.stderr and "Traceback" not in run.stderr

@@ -109,3 +109,16 @@ def test_a_start_off_the_manifold_is_refused(manipulator, manipulator_x0):
     x[manipulator.layout.q_index[3, 0]] += 0.1
     with pytest.raises(comorph.ComorphError, match="starting point violates"):
         optimize(manipulator, x, OptimizeOptions(iterations=1))
+
+
+def test_motion_mode_works_with_a_design_parameter_on_its_bound(manipulator):
+    """After co-design parameters often sit on their bounds; motion-only steps must still go."""
+    import yaml
+
+    data = yaml.safe_load(MANIPULATOR.read_text())
+    data["parameters"]["a2_base_x"]["value"] = data["parameters"]["a2_base_x"]["lower"]
+    problem = comorph.problem_from_spec(comorph.parse_spec(data))
+    x0 = problem.initial_guess()
+    result = optimize(problem, x0, OptimizeOptions(mode=EditMode.MOTION, iterations=5))
+    assert len(result.history) == 5
+    assert problem.peak_actuator_force(result.x)[0] < problem.peak_actuator_force(x0)[0]

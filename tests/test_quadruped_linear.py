@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 import comorph
-from comorph import EditMode, OptimizeOptions, QPSolver
+from comorph import EditMode, OptimizeOptions
 from comorph.examples import bundled_spec
 from comorph.plan.motion_plan import finite_difference_operators
 from comorph.spec import spec_to_dict
@@ -152,10 +152,10 @@ def test_initial_point_is_feasible_and_balanced_inside_the_friction_cones(start)
 def test_a_few_force_driven_iterations_lower_the_peak_and_stay_feasible():
     problem = comorph.problem_from_spec(spec_of("slow"))
     x0 = problem.initial_guess()
-    # Clarabel: the tracking rows of this robot are linearly dependent (planar legs with a
-    # planned base), which the default active-set solver's ProxQP fallback does not survive.
-    result = comorph.optimize(problem, x0, OptimizeOptions(mode=EditMode.FORCE, iterations=3, solver=QPSolver.CLARABEL))
-    assert len(result.history) == 3 and all(r.fraction == 1.0 for r in result.history)
+    # With the default QP solver: this robot's sideways foot rows repeat its base rows (planar
+    # legs, planned base), so the edit step's equalities are linearly dependent.
+    result = comorph.optimize(problem, x0, OptimizeOptions(mode=EditMode.FORCE, iterations=5))
+    assert len(result.history) == 5 and all(r.fraction == 1.0 for r in result.history)
     fresh = comorph.problem_from_spec(spec_of("slow"))
     x = result.x
     assert fresh.constraint_error(x) <= 1e-6 and fresh.inequality_violation(x) <= 1e-9

@@ -101,3 +101,8 @@ def test_cli_reports_an_unreachable_target_in_one_line(tmp_path):
 def test_cli_rejects_a_missing_spec_file(tmp_path):
     run = subprocess.run([sys.executable, "-m", "comorph", "optimize", str(tmp_path / "nope.yaml")], capture_output=True, text=True)
     assert run.returncode == 2 and "no such spec file" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_a_nan_in_the_spec_names_the_field():
+    with pytest.raises(SpecError, match=r"^links\[0\]\.width"):
+        parse(broken(lambda d: d["links"][0].__setitem__("width", float("nan"))))

@@ -18,6 +18,7 @@ from comorph.examples import bundled_spec
 from comorph.results.record import RunRecorder, load_run
 from comorph.results.table import comparison_table
 from comorph.solve import EditMode, OptimizeOptions, optimize
+from comorph.solve.optimize import check_starting_point
 from comorph.solve.nlp import OptimizeSolver, nlp_options_for, solve_peak_force_nlp
 from comorph.spec import load_spec
 
@@ -29,6 +30,15 @@ errors = Console(stderr=True)
 def _fail(message: str) -> None:
     errors.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
     raise typer.Exit(code=2)
+
+
+def _new_run_directory(default: Path) -> Path:
+    """The default run directory, or default-2, -3, ... so an earlier run is never overwritten."""
+    candidate, k = default, 1
+    while (candidate / "result.json").exists():
+        k += 1
+        candidate = default.with_name(f"{default.name}-{k}")
+    return candidate
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -51,6 +61,7 @@ def optimize_command(
 ) -> None:
     """Co-optimise design and motion so the task needs less actuator force."""
     warnings.showwarning = _show_warning
+    requested_out = out
     try:
         if from_run is not None:
             if spec_path is not None:
@@ -66,7 +77,10 @@ def optimize_command(
             x0 = problem.initial_guess()
         options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate)
         nlp_options = nlp_options_for(mode) if solver is OptimizeSolver.IPOPT else None
-        out = out or Path("runs") / f"{spec.name}-{mode.value}"
+        out = requested_out or _new_run_directory(Path("runs") / f"{spec.name}-{mode.value}")
+        if from_run is not None and out.resolve() == from_run.resolve():
+            _fail(f"--out: {out} is the run this one continues; give another --out so that run is kept")
+        check_starting_point(problem, x0, options)  # before anything is written
         recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run)
         peak0 = problem.peak_actuator_force(x0)[0]
         console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak force {peak0:.1f} N")
@@ -88,7 +102,7 @@ def optimize_command(
     except ComorphError as error:
         _fail(str(error))
     except KeyboardInterrupt:
-        _fail(f"interrupted; the accepted iterations so far are in {out}")
+        _fail(f"interrupted; the accepted iterations so far are in {out}" if out else "interrupted before the run started")
     final = problem.peak_actuator_force(result.x)[0]
     change = 100.0 * (final - peak0) / peak0
     console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))

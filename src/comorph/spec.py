@@ -27,7 +27,7 @@ PLAUSIBLE_MASS_KG = 1000.0
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class ParameterSpec(_Strict):

@@ -52,6 +52,19 @@ def actuator_limits(robot: Robot, q: ca.SX, p: ca.SX) -> tuple[ca.SX, np.ndarray
     return expression, np.array(lower, dtype=float), np.array(upper, dtype=float)
 
 
+def _worst_limit(robot: Robot, q: np.ndarray, values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
+    """The limit an IK pose that reaches its target violates most, in words."""
+    names = [f"{robot.actuator_names[k]} length" for k in robot.linear_actuator_indices]
+    names += [f"{robot.actuator_names[k]} servo angle" for k in robot.fourbar_indices]
+    names += [f"{robot.actuator_names[k]} toggle margin" for k in robot.fourbar_indices]
+    candidates = [(robot.joint_lower[j] - q[j], f"{robot.coordinate_names[j]} lower limit") for j in range(robot.nq)]
+    candidates += [(q[j] - robot.joint_upper[j], f"{robot.coordinate_names[j]} upper limit") for j in range(robot.nq)]
+    candidates += [(lower[k] - values[k], f"{names[k]} lower limit") for k in range(len(names))]
+    candidates += [(values[k] - upper[k], f"{names[k]} upper limit") for k in range(len(names))]
+    amount, name = max(candidates, key=lambda c: c[0] if np.isfinite(c[0]) else np.inf)
+    return f"the {name} (by {amount:.3g})"
+
+
 def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np.ndarray:
     """Joint positions (frames, nq) reaching every target, each frame closest to the previous one."""
     q = ca.SX.sym("q", robot.nq)
@@ -89,9 +102,10 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
         inside = np.all(q_i >= robot.joint_lower) and np.all(q_i <= robot.joint_upper)
         inside = inside and np.all(np.isfinite(values)) and np.all(values >= limit_lower - 1e-9) and np.all(values <= limit_upper + 1e-9)
         if not inside or error > 1e-8:
+            blocking = "" if error > 1e-8 else f"; {_worst_limit(robot, q_i, values, limit_lower, limit_upper)} blocks it"
             raise TaskError(
                 f"task.targets: frame {i} is unreachable within the joint, stroke and linkage limits "
-                f"(closest miss {error:.3g} m); move the target closer or change the design"
+                f"(closest miss {error:.3g} m{blocking}); move the target closer or change the design"
             )
         solution[i] = q_i
         previous = q_i

@@ -126,6 +126,10 @@ def load_run(directory: str | Path) -> dict:
     if not path.is_file():
         raise ComorphError(f"{directory}: no result.json here; give the --out directory of a comorph optimize run")
     try:
-        return json.loads(path.read_text())
+        run = json.loads(path.read_text())
     except json.JSONDecodeError:
         raise ComorphError(f"{path}: is not valid JSON; re-run comorph optimize to rewrite it") from None
+    missing = [key for key in ("initial", "final", "x_final", "mode", "spec_name") if not isinstance(run, dict) or key not in run]
+    if missing:
+        raise ComorphError(f"{path}: is not a comorph run record (no '{missing[0]}'); re-run comorph optimize to rewrite it")
+    return run

@@ -3,12 +3,12 @@
     min |u|^2   s.t.   A u = b,   G u <= h
 
 Each pass solves the equality-constrained problem with the inequalities of the working set
-treated as equalities, through one sparse LU of the KKT matrix [[I, E'], [E, -delta I]], then
-adds the most violated inequality or drops one whose multiplier has the wrong sign. In an edit
-step few inequalities are active, so one or two factorizations usually settle it; if it does
-not settle within a few passes the caller falls back to an interior-point solver (Clarabel). Measured on the bundled
-quadruped (578 variables, 508 equalities, 620 inequalities) it takes 15 ms where ProxQP takes
-110 ms (see README, "Speed").
+treated as equalities, through one sparse LU of the (slightly regularised, then refined) KKT
+matrix [[I, E'], [E, 0]], then adds the most violated inequality or drops one whose
+multiplier has the wrong sign. In an edit step few inequalities are active, so one or two
+factorizations usually settle it; if it does not settle within a few passes the caller falls
+back to an interior-point solver (Clarabel). On the bundled quadrupeds it is about 5x faster
+than ProxQP (benchmarks/qp_solvers.py and the README's "Speed").
 """
 
 from __future__ import annotations

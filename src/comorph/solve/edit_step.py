@@ -99,7 +99,10 @@ def solve_edit_step(
     free = np.setdiff1d(np.arange(n), pinned)
     A1z, A1y = lin.A1[:, free], lin.A1[:, pinned]
     A2z, A2y = lin.A2[:, free], lin.A2[:, pinned]
-    margin = INEQUALITY_MARGIN
+    # A row that no free variable enters (a pinned design parameter on its bound in motion mode)
+    # cannot be pushed inside by the margin: require only that it does not get worse.
+    has_free = np.diff(sp.csr_matrix(A2z).indptr) > 0
+    margin = np.where(has_free, INEQUALITY_MARGIN, np.minimum(INEQUALITY_MARGIN, np.maximum(lin.g, 0.0)))
     # Equalities A1z dz = b_eq - A1y dy*t ; inequalities -A2z dz <= h_in + A2y dy*t.
     b_eq, h_in = -lin.r, lin.g - margin
     eq_y, in_y = A1y @ delta, A2y @ delta
@@ -110,10 +113,16 @@ def solve_edit_step(
     A_eq, G_in = sp.csc_matrix(A1z @ scale), sp.csc_matrix(-A2z @ scale)
     P = sp.identity(len(free), format="csc") * 2.0
 
+    def satisfies(u: np.ndarray, t: float) -> bool:
+        """Whether scaled step u really satisfies the linearised constraints."""
+        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > 1e-7:
+            return False
+        return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= 1e-7
+
     def solve(t: float) -> np.ndarray | None:
         if solver is QPSolver.ACTIVE_SET:
             u = solve_least_norm_qp(A_eq, b_eq - eq_y * t, G_in, h_in + in_y * t)
-            if u is not None:
+            if u is not None and satisfies(u, t):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of
         # planar legs on a planned base (examples/quadruped_linear).
@@ -123,7 +132,7 @@ def solve_edit_step(
         solution = qpsolvers.solve_problem(problem_qp, solver=fallback.value, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
-        return solution.x
+        return solution.x if satisfies(solution.x, t) else None
 
     def qp(t: float) -> np.ndarray | None:
         u = solve(t)

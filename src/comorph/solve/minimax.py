@@ -167,8 +167,10 @@ def optimize_minimax(
             if error <= options.error_threshold and violation <= options.inequality_tolerance and new_peak < peak:
                 accepted = (candidate, scale * step.fraction, step.message)
                 break
-            failure = StopReason.ERROR_THRESHOLD
-            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g}, peak {new_peak:.4g} N at {scale:.3g} of the band"
+            valid = error <= options.error_threshold and violation <= options.inequality_tolerance
+            # A valid point whose peak did not fall: the steps shrink below use (stalled), not an E failure.
+            failure = StopReason.STALLED if valid else StopReason.ERROR_THRESHOLD
+            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g}, peak {new_peak:.4g} (was {peak:.4g}) at {scale:.3g} of the band"
             scale /= 2.0
         if accepted is None:
             return OptimizeResult(x0, x, history, failure, f"{description}: {message}")

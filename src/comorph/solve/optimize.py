@@ -80,6 +80,17 @@ def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, reques
     )
 
 
+def check_starting_point(problem: CoDesignProblem, x0: np.ndarray, options: OptimizeOptions) -> None:
+    """Refuse a start off the manifold: every accepted point must be valid, the first one too."""
+    make_strategy(options.mode, problem, options.parameter, options.delta, options.rate)  # options make sense
+    error, violation = problem.constraint_error(x0), problem.inequality_violation(x0)
+    if error > options.error_threshold or violation > options.inequality_tolerance:
+        raise ComorphError(
+            f"the starting point violates the constraints (E = {error:.3g}, worst: "
+            f"{problem.tightest_inequality(x0)}); re-create it from the spec"
+        )
+
+
 def _scaled(request: EditRequest, scale: float) -> EditRequest:
     return EditRequest(request.pinned, request.delta * scale, request.description)
 
@@ -92,12 +103,7 @@ def optimize(
 ) -> OptimizeResult:
     """Run edit steps from x0; every accepted point is retracted and re-checked before it counts."""
     strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate)
-    start = point_record(problem, x0, 0)
-    if start.constraint_error > options.error_threshold or start.inequality_violation > options.inequality_tolerance:
-        raise ComorphError(
-            f"the starting point violates the constraints (E = {start.constraint_error:.3g}, "
-            f"worst inequality {start.inequality_violation:.3g}); re-create it from the spec"
-        )
+    check_starting_point(problem, x0, options)
     x = x0.copy()
     history: list[IterationRecord] = []
     for iteration in range(1, options.iterations + 1):
