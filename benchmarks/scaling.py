@@ -83,10 +83,11 @@ def planar_arm_problem(links: int, frames: int):
 
 
 def comorph_iteration(problem, x0, iterations: int) -> tuple[float | None, str]:
-    """Median time of the accepted iterations (None if the first one already stopped), and why it stopped."""
+    """Median time of the accepted iterations after the first (None if there are none), and
+    otherwise how the run stopped."""
     result = comorph.optimize(problem, x0, OptimizeOptions(iterations=iterations + 1))
     times = [iteration_time(r.timings) for r in result.history[1:]]  # the first one warms CasADi and SuperLU up
-    return (float(np.median(times)) if times else None), result.stop_reason.value
+    return (float(np.median(times)) if times else None), f"stopped after {len(result.history)} iteration(s): {result.stop_reason.value}"
 
 
 def paper_iteration(problem, x0, iterations: int) -> float | None:
@@ -123,7 +124,7 @@ def run(iterations: int = 5, paper_iterations: int = 1, paper_max_variables: int
         for frames in FRAMES:
             key = (links, frames)
             ratio = f"{paper[key] / ours[key]:.0f}x" if key in paper and key in ours else "—"
-            ours_cell = cell(ours, key) if key in ours else f"no step accepted: {stops[key]}"
+            ours_cell = cell(ours, key) if key in ours else stops[key]
             rows.append([links, frames, variables[key], ours_cell, cell(paper, key), ratio])
     table = markdown_table(["links", "frames", "variables P", "comorph (ms / iteration)", "paper pipeline (ms / iteration)", "speed-up"], rows)
 
