@@ -53,7 +53,7 @@ def main() -> None:
     print(f"symbolic set-up: {setup * 1e3:.1f} ms   initial motion (IK + forces): {initial * 1e3:.1f} ms")
     print(f"{n} iterations in {total:.3f} s ({total / n * 1e3:.2f} ms per iteration including strategy and bookkeeping)")
     median = np.median(per_iteration)
-    paper = PAPER_SECONDS_PER_ITERATION.get(spec.name)
+    paper = PAPER_SECONDS_PER_ITERATION.get(spec.name) or PAPER_SECONDS_PER_ITERATION.get(spec.name.rsplit("_", 1)[0])
     context = f"  (the paper reported {paper * 1e3:.0f} ms on its own 3.4 GHz core; not a same-machine ratio)" if paper else ""
     print(f"median iteration: {median * 1e3:.2f} ms{context}")
     for name, values in parts.items():

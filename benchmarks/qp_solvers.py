@@ -31,6 +31,7 @@ def main() -> None:
         problem = comorph.problem_from_spec(comorph.load_spec(path))
         x = problem.initial_guess()
         times = {s: [] for s in solvers}
+        failures = {s: 0 for s in solvers}
         difference = 0.0
         for _ in range(args.steps):
             lin = Linearization.at(problem, x)
@@ -43,12 +44,14 @@ def main() -> None:
             reference = steps[QPSolver.ACTIVE_SET]
             if reference.dx is None:
                 break
+            for solver in solvers:  # a solver that found less of the step than the active set failed it
+                failures[solver] += int(steps[solver].dx is None or steps[solver].fraction < reference.fraction)
             for solver in (QPSolver.PROXQP, QPSolver.CLARABEL):
                 if steps[solver].dx is not None and steps[solver].fraction == reference.fraction:
                     difference = max(difference, float(np.abs(steps[solver].dx - reference.dx).max()))
             x = comorph.retract(problem, x + reference.dx)
         medians = {s: 1e3 * float(np.median(t)) for s, t in times.items()}
-        cells = " | ".join(f"{medians[s]:.2f}" for s in solvers)
+        cells = " | ".join(f"{medians[s]:.2f}" + (f" ({failures[s]} failed)" if failures[s] else "") for s in solvers)
         print(f"| {path.parent.name}/{path.name} | {problem.layout.size} | {cells} | {medians[QPSolver.PROXQP] / medians[QPSolver.ACTIVE_SET]:.1f}x | {difference:.1e} |")
 
 
