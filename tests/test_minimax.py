@@ -54,3 +54,16 @@ def test_motion_mode_keeps_the_design_and_parameter_mode_is_refused(manipulator,
     assert manipulator.peak_actuator_force(result.x)[0] < manipulator.peak_actuator_force(manipulator_x0)[0]
     with pytest.raises(ComorphError, match="mode force or motion"):
         optimize_minimax(manipulator, manipulator_x0, OptimizeOptions(mode=EditMode.PARAMETER, parameter="link1_length", delta=0.001))
+
+
+def test_the_cli_runs_the_minimax_strategy(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--strategy", "minimax", "--iterations", "5", "--no-report", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    history = [json.loads(line) for line in (tmp_path / "history.jsonl").read_text().splitlines()]
+    assert history and all(h["request"].startswith("every actuator force within") for h in history)
+    peaks = [h["peak_actuator_force"] for h in history]
+    assert all(b < a for a, b in zip(peaks, peaks[1:]))  # minimax steps must lower the peak

@@ -13,6 +13,7 @@ from comorph.problem import CoDesignProblem, VariableLayout  # noqa: E402
 from comorph.solve import (  # noqa: E402
     EditMode,
     EditRequest,
+    ForceStrategy,
     OptimizeOptions,
     OptimizeResult,
     QPSolver,
@@ -31,7 +32,7 @@ def problem_from_spec(spec: Spec) -> CoDesignProblem:
 
 
 __all__ = [
-    "CoDesignProblem", "ComorphError", "EditMode", "EditRequest", "MotionPlan", "OptimizeOptions", "OptimizeResult",
+    "CoDesignProblem", "ComorphError", "EditMode", "EditRequest", "ForceStrategy", "MotionPlan", "OptimizeOptions", "OptimizeResult",
     "QPSolver", "Robot", "Spec", "SpecError", "SpecWarning", "StepWeights", "StopReason", "TaskError", "VariableLayout",
     "build_robot", "load_spec", "optimize", "parse_spec", "plan_from_spec", "problem_from_spec", "retract", "solve_edit_step",
 ]

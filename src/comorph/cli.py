@@ -19,6 +19,7 @@ from comorph.results.record import RunRecorder, load_run
 from comorph.results.table import comparison_table
 from comorph.solve import EditMode, OptimizeOptions, optimize
 from comorph.solve.optimize import check_starting_point
+from comorph.solve.strategies import ForceStrategy
 from comorph.solve.nlp import OptimizeSolver, nlp_options_for, solve_peak_force_nlp
 from comorph.spec import load_spec
 
@@ -54,6 +55,7 @@ def optimize_command(
     delta: Optional[float] = typer.Option(None, "--delta", help="Change of --param per iteration, SI units (0.001 = +1 mm)."),
     iterations: int = typer.Option(1000, "--iterations", min=1, help="Iteration limit (the paper used 1000)."),
     rate: float = typer.Option(0.01, "--rate", help="Share of the peak force removed per iteration (force and motion modes)."),
+    strategy: ForceStrategy = typer.Option(ForceStrategy.PAPER, "--strategy", help="force and motion modes: paper (pin the peak force, the paper's rule) or minimax (lower every force near the peak at once; lower peaks on every bundled example, see benchmarks/RESULTS.md)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run directory. Default: runs/<spec name>-<mode>."),
     from_run: Optional[Path] = typer.Option(None, "--from-run", help="Start from the final design and motion of an earlier run."),
     report: bool = typer.Option(True, "--report/--no-report", help="Write report.html into the run directory at the end."),
@@ -75,7 +77,7 @@ def optimize_command(
             spec = load_spec(spec_path or bundled_spec())
             problem = problem_from_spec(spec)
             x0 = problem.initial_guess()
-        options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate)
+        options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate, strategy=strategy)
         nlp_options = nlp_options_for(mode) if solver is OptimizeSolver.IPOPT else None
         out = requested_out or _new_run_directory(Path("runs") / f"{spec.name}-{mode.value}")
         if from_run is not None and out.resolve() == from_run.resolve():

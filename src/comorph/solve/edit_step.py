@@ -49,6 +49,12 @@ class EditRequest:
     pinned: np.ndarray
     delta: np.ndarray
     description: str = ""
+    descent: bool = False  # accept a step only if the peak actuator force falls
+
+    def solve(self, problem, lin: "Linearization", x: np.ndarray, scale: float, weights: "StepWeights", solver: "QPSolver") -> "EditStep":
+        """The edit step for `scale` times the requested change."""
+        scaled = EditRequest(self.pinned, self.delta * scale, self.description)
+        return solve_edit_step(problem, lin, scaled, weights, solver)
 
 
 @dataclass

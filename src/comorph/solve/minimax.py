@@ -19,7 +19,8 @@ near a toggle or singular pose the linearisation can be poor enough that a step 
 
 from __future__ import annotations
 
-import time
+import dataclasses
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -30,9 +31,8 @@ from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.active_set import solve_least_norm_qp
 from comorph.solve.edit_step import INEQUALITY_MARGIN, EditStep, Linearization, QPSolver, StepWeights, largest_reachable_fraction, weight_vector
-from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult, StopReason, point_record
-from comorph.solve.retraction import retract
-from comorph.solve.strategies import EditMode
+from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult, optimize
+from comorph.solve.strategies import EditMode, ForceStrategy
 
 # Forces within this share of the peak (or 3 rates, if more) get a band row.
 CANDIDATE_SHARE = 0.1
@@ -76,12 +76,12 @@ def solve_minimax_step(
     P = sp.identity(len(free), format="csc") * 2.0
 
     def solve(h: np.ndarray) -> np.ndarray | None:
-        """u = sqrt(S) dz by the chosen solver, falling back to ProxQP as the edit step does."""
+        """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
         if solver is QPSolver.ACTIVE_SET:
             u = solve_least_norm_qp(A_eq, b_eq, G_in, h)
             if u is not None:
                 return u
-        fallback = QPSolver.PROXQP if solver is QPSolver.ACTIVE_SET else solver
+        fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
         options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
         solution = qpsolvers.solve_problem(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b_eq), solver=fallback.value, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
@@ -120,67 +120,39 @@ def solve_minimax_step(
     return EditStep(dx, theta, True, f"only {theta:.1%} of the requested band is reachable; took that")
 
 
+@dataclass(frozen=True)
+class MinimaxRequest:
+    """One minimax request: every force near the peak within (1 - rate * scale) of it."""
+
+    rate: float
+    pin_design: bool
+    description: str
+    descent: bool = True  # accepted only if the peak falls
+
+    def solve(self, problem: CoDesignProblem, lin: Linearization, x: np.ndarray, scale: float, weights: StepWeights, solver: QPSolver) -> EditStep:
+        return solve_minimax_step(problem, lin, x, self.rate * scale, self.pin_design, weights, solver)
+
+
+@dataclass(frozen=True)
+class Minimax:
+    """The minimax force-driven strategy (module docstring); FORCE mode moves design and motion,
+    MOTION mode only the motion."""
+
+    rate: float = 0.01
+    pin_design: bool = False
+
+    def request(self, problem: CoDesignProblem, x: np.ndarray) -> MinimaxRequest:
+        peak = problem.peak_actuator_force(x)[0]
+        return MinimaxRequest(self.rate, self.pin_design, f"every actuator force within {peak:.4g} by -{self.rate:.0%}")
+
+
 def optimize_minimax(
     problem: CoDesignProblem,
     x0: np.ndarray,
     options: OptimizeOptions = OptimizeOptions(),
     on_iteration: Callable[[IterationRecord, np.ndarray], None] | None = None,
 ) -> OptimizeResult:
-    """Algorithm 1 with minimax steps: FORCE mode moves design and motion, MOTION mode only motion."""
+    """Algorithm 1 with minimax steps (the same loop as optimize, ForceStrategy.MINIMAX)."""
     if options.mode is EditMode.PARAMETER:
         raise ComorphError("the minimax strategy lowers the peak force; use it with mode force or motion")
-    if not 0.0 < options.rate < 1.0:
-        raise ComorphError(f"rate: {options.rate} is not a fraction in (0, 1); use e.g. 0.01 for -1 % per step")
-    pin_design = options.mode is EditMode.MOTION
-    start = point_record(problem, x0, 0)
-    if start.constraint_error > options.error_threshold or start.inequality_violation > options.inequality_tolerance:
-        raise ComorphError(
-            f"the starting point violates the constraints (E = {start.constraint_error:.3g}, "
-            f"worst inequality {start.inequality_violation:.3g}); re-create it from the spec"
-        )
-    x = x0.copy()
-    history: list[IterationRecord] = []
-    for iteration in range(1, options.iterations + 1):
-        peak = problem.peak_actuator_force(x)[0]
-        description = f"every actuator force within {peak:.4g} N by -{options.rate:.0%}"
-        t0 = time.perf_counter()
-        lin = Linearization.at(problem, x)
-        timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
-        scale, accepted, failure, message = 1.0, None, StopReason.UNREACHABLE, ""
-        while scale >= options.min_fraction:
-            t0 = time.perf_counter()
-            step = solve_minimax_step(problem, lin, x, options.rate * scale, pin_design, options.weights, options.solver)
-            timings["qp"] += time.perf_counter() - t0
-            if not step.reachable:
-                failure, message = StopReason.UNREACHABLE, step.message
-                break
-            if step.dx is None:  # the QP solver failed: try half the band, as after a failed retraction
-                failure, message = StopReason.UNREACHABLE, f"{step.message} at {scale:.3g} of the band"
-                scale /= 2.0
-                continue
-            t0 = time.perf_counter()
-            candidate = retract(problem, x + step.dx)
-            error = problem.constraint_error(candidate)
-            violation = problem.inequality_violation(candidate)
-            timings["retraction"] += time.perf_counter() - t0
-            new_peak = problem.peak_actuator_force(candidate)[0]
-            if error <= options.error_threshold and violation <= options.inequality_tolerance and new_peak < peak:
-                accepted = (candidate, scale * step.fraction, step.message)
-                break
-            valid = error <= options.error_threshold and violation <= options.inequality_tolerance
-            # A valid point whose peak did not fall: the steps shrink below use (stalled), not an E failure.
-            failure = StopReason.STALLED if valid else StopReason.ERROR_THRESHOLD
-            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g}, peak {new_peak:.4g} (was {peak:.4g}) at {scale:.3g} of the band"
-            scale /= 2.0
-        if accepted is None:
-            return OptimizeResult(x0, x, history, failure, f"{description}: {message}")
-        x, fraction, step_message = accepted
-        if scale < 1.0:
-            step_message = f"retraction failed for larger steps; took {fraction:.1%} of the requested band"
-        record = point_record(problem, x, iteration, description, fraction, step_message, timings)
-        history.append(record)
-        if on_iteration is not None:
-            on_iteration(record, x)
-        if fraction < options.min_fraction:
-            return OptimizeResult(x0, x, history, StopReason.STALLED, f"{description}: {step_message}")
-    return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")
+    return optimize(problem, x0, dataclasses.replace(options, strategy=ForceStrategy.MINIMAX), on_iteration)

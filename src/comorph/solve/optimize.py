@@ -13,7 +13,7 @@ from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import EditRequest, Linearization, QPSolver, StepWeights, solve_edit_step
 from comorph.solve.retraction import retract
-from comorph.solve.strategies import EditMode, make_strategy
+from comorph.solve.strategies import EditMode, ForceStrategy, make_strategy
 
 
 class StopReason(str, Enum):
@@ -35,6 +35,7 @@ class OptimizeOptions:
     min_fraction: float = 1.0 / 64  # smaller shares of the requested change count as stalled
     weights: StepWeights = StepWeights()
     solver: QPSolver = QPSolver.ACTIVE_SET
+    strategy: ForceStrategy = ForceStrategy.PAPER  # force and motion modes: how the peak is lowered
 
 
 @dataclass
@@ -82,7 +83,7 @@ def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, reques
 
 def check_starting_point(problem: CoDesignProblem, x0: np.ndarray, options: OptimizeOptions) -> None:
     """Refuse a start off the manifold: every accepted point must be valid, the first one too."""
-    make_strategy(options.mode, problem, options.parameter, options.delta, options.rate)  # options make sense
+    make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy)  # options make sense
     error, violation = problem.constraint_error(x0), problem.inequality_violation(x0)
     if error > options.error_threshold or violation > options.inequality_tolerance:
         raise ComorphError(
@@ -102,7 +103,7 @@ def optimize(
     on_iteration: Callable[[IterationRecord, np.ndarray], None] | None = None,
 ) -> OptimizeResult:
     """Run edit steps from x0; every accepted point is retracted and re-checked before it counts."""
-    strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate)
+    strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy)
     check_starting_point(problem, x0, options)
     x = x0.copy()
     history: list[IterationRecord] = []
@@ -113,23 +114,34 @@ def optimize(
         timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
         scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
         message = ""
+        peak = problem.peak_actuator_force(x)[0]
         while scale >= options.min_fraction:
             t0 = time.perf_counter()
-            step = solve_edit_step(problem, lin, _scaled(request, scale), options.weights, options.solver)
+            step = request.solve(problem, lin, x, scale, options.weights, options.solver)
             timings["qp"] += time.perf_counter() - t0
             if not step.reachable:
                 failure, message = StopReason.UNREACHABLE, step.message
                 break
+            if step.dx is None:  # the QP solver failed on a reachable request: try half of it
+                failure, message = StopReason.UNREACHABLE, f"{step.message} at {scale:.3g} of the request"
+                scale /= 2.0
+                continue
             t0 = time.perf_counter()
             candidate = retract(problem, x + step.dx)
             error = problem.constraint_error(candidate)
             violation = problem.inequality_violation(candidate)
             timings["retraction"] += time.perf_counter() - t0
-            if error <= options.error_threshold and violation <= options.inequality_tolerance:
+            valid = error <= options.error_threshold and violation <= options.inequality_tolerance
+            new_peak = problem.peak_actuator_force(candidate)[0]
+            if valid and (not request.descent or new_peak < peak):
                 accepted = (candidate, scale * step.fraction, step.message)
                 break
-            failure = StopReason.ERROR_THRESHOLD
-            message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request: {problem.tightest_inequality(candidate)}"
+            if valid:  # a descent request whose peak did not fall: the steps shrink below use
+                failure = StopReason.STALLED
+                message = f"the peak did not fall ({new_peak:.4g}, was {peak:.4g}) at {scale:.3g} of the request"
+            else:
+                failure = StopReason.ERROR_THRESHOLD
+                message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request: {problem.tightest_inequality(candidate)}"
             scale /= 2.0
         if accepted is None:
             return OptimizeResult(x0, x, history, failure, f"{request.description}: {message}")

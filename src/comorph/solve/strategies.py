@@ -12,6 +12,11 @@ from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import EditRequest
 
 
+class ForceStrategy(str, Enum):
+    PAPER = "paper"  # pin the single peak force and ask for `rate` less (the paper's rule)
+    MINIMAX = "minimax"  # bring every force near the peak down at once (solve/minimax.py)
+
+
 class EditMode(str, Enum):
     FORCE = "force"  # lower the peak actuator force, design and motion free
     MOTION = "motion"  # lower the peak actuator force, design pinned
@@ -53,7 +58,7 @@ class ParameterDriven:
         return EditRequest(np.array([index]), np.array([self.delta]), description)
 
 
-def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | None = None, delta: float | None = None, rate: float = 0.01):
+def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | None = None, delta: float | None = None, rate: float = 0.01, strategy: ForceStrategy = ForceStrategy.PAPER):
     if mode is EditMode.PARAMETER:
         names = problem.robot.parameter_names
         if parameter is None or delta is None:
@@ -63,4 +68,8 @@ def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | Non
         return ParameterDriven(parameter, delta)
     if not 0.0 < rate < 1.0:
         raise ComorphError(f"--rate: {rate} is not a fraction in (0, 1); use e.g. 0.01 for -1 % per step")
+    if strategy is ForceStrategy.MINIMAX:
+        from comorph.solve.minimax import Minimax
+
+        return Minimax(rate=rate, pin_design=mode is EditMode.MOTION)
     return ForceDriven(rate=rate, pin_design=mode is EditMode.MOTION)
