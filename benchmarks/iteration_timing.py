@@ -42,7 +42,7 @@ def main() -> None:
     initial = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(iterations=args.iterations))
+    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(iterations=args.iterations, strategy=comorph.ForceStrategy.PAPER))
     total = time.perf_counter() - t0
     n = len(result.history)
     parts = {k: np.array([r.timings[k] for r in result.history]) for k in ("jacobian", "qp", "retraction")}

@@ -15,7 +15,7 @@ import argparse
 import time
 
 import comorph
-from comorph import EditMode, OptimizeOptions
+from comorph import EditMode, ForceStrategy, OptimizeOptions
 from comorph.examples import bundled_spec
 from comorph.results.record import loop_closure_error
 
@@ -28,8 +28,8 @@ def table(example: str, iterations: int) -> str:
     x0 = problem.initial_guess()
     rows = [("Initial", x0, 0, "", 0.0)]
     runs = [
-        ("Motion optimised", OptimizeOptions(mode=EditMode.MOTION, iterations=iterations), None),
-        ("Design optimised", OptimizeOptions(mode=EditMode.FORCE, iterations=iterations), None),
+        ("Motion optimised", OptimizeOptions(mode=EditMode.MOTION, iterations=iterations, strategy=ForceStrategy.PAPER), None),
+        ("Design optimised", OptimizeOptions(mode=EditMode.FORCE, iterations=iterations, strategy=ForceStrategy.PAPER), None),
     ]
     if example in LENGTH_EDITS:
         name, delta = LENGTH_EDITS[example]

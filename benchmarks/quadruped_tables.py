@@ -78,7 +78,7 @@ def check(point: Point, spec: comorph.Spec) -> None:
 
 def optimise(problem, x0, mode: EditMode, iterations: int, solver: QPSolver) -> Point:
     t0 = time.perf_counter()
-    result = comorph.optimize(problem, x0, OptimizeOptions(mode=mode, iterations=iterations, solver=solver))
+    result = comorph.optimize(problem, x0, OptimizeOptions(mode=mode, iterations=iterations, solver=solver, strategy=comorph.ForceStrategy.PAPER))
     return Point(problem, result.x, len(result.history), result.stop_reason.value, time.perf_counter() - t0)
 
 

@@ -85,7 +85,7 @@ def planar_arm_problem(links: int, frames: int):
 def comorph_iteration(problem, x0, iterations: int) -> tuple[float | None, str]:
     """Median time of the accepted iterations after the first (None if there are none), and
     otherwise how the run stopped."""
-    result = comorph.optimize(problem, x0, OptimizeOptions(iterations=iterations + 1))
+    result = comorph.optimize(problem, x0, OptimizeOptions(iterations=iterations + 1, strategy=comorph.ForceStrategy.PAPER))
     times = [iteration_time(r.timings) for r in result.history[1:]]  # the first one warms CasADi and SuperLU up
     return (float(np.median(times)) if times else None), f"stopped after {len(result.history)} iteration(s): {result.stop_reason.value}"
 

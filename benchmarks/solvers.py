@@ -31,7 +31,7 @@ WITHIN = 0.02  # "within 2 % of IPOPT's peak"
 
 def compare(problem, mode: EditMode, iterations: int, polish: bool) -> dict:
     x0 = problem.initial_guess()
-    options = OptimizeOptions(mode=mode, iterations=iterations)
+    options = OptimizeOptions(mode=mode, iterations=iterations, strategy=comorph.ForceStrategy.PAPER)
     paper_rule = timed(comorph.optimize, problem, x0, options)
     minimax = timed(optimize_minimax, problem, x0, options)
     nlp_options = NLPOptions(pin_design=mode is EditMode.MOTION)

@@ -67,7 +67,7 @@ def measure(spec_path, iterations: int, paper_iterations: int) -> dict:
     initial = time.perf_counter() - t0
 
     large = problem.layout.size > LARGE_PROBLEM
-    result = comorph.optimize(problem, x0, OptimizeOptions(iterations=LARGE_ITERATIONS if large else iterations))
+    result = comorph.optimize(problem, x0, OptimizeOptions(iterations=LARGE_ITERATIONS if large else iterations, strategy=comorph.ForceStrategy.PAPER))
     ours = {k: float(np.median([r.timings[k] for r in result.history])) for k in ("jacobian", "qp", "retraction")}
     ours["iteration"] = float(np.median([iteration_time(r.timings) for r in result.history]))
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import comorph
-from comorph import EditMode, OptimizeOptions, StopReason, optimize
+from comorph import EditMode, ForceStrategy, OptimizeOptions, StopReason, optimize
 from conftest import MANIPULATOR, MIXED_ARM, SPATIAL_ARM
 
 
@@ -43,7 +43,7 @@ def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path):
 
 def test_force_driven_step_changes_the_pinned_peak_by_the_requested_share(manipulator, manipulator_x0):
     peak, frame, actuator = manipulator.peak_actuator_force(manipulator_x0)
-    result = optimize(manipulator, manipulator_x0, OptimizeOptions(iterations=1))
+    result = optimize(manipulator, manipulator_x0, OptimizeOptions(iterations=1, strategy=ForceStrategy.PAPER))
     record = result.history[0]
     before = manipulator_x0[manipulator.layout.tau_index[frame, actuator]]
     after = result.x[manipulator.layout.tau_index[frame, actuator]]

@@ -16,7 +16,9 @@ TRACKING_TOLERANCE_M = 0.5e-3  # hand to target at every frame, with feed-forwar
 @pytest.fixture(scope="module")
 def points(manipulator, manipulator_x0):
     """The manipulator's initial point and a point 50 iterations into force-driven co-design."""
-    result = comorph.optimize(manipulator, manipulator_x0, comorph.OptimizeOptions(mode=comorph.EditMode.FORCE, iterations=50))
+    # The paper's rule, whose designs keep off the stroke ends between frames; minimax designs
+    # overrun a stroke by ~0.3 mm between frames (strokes are constrained at the frames only).
+    result = comorph.optimize(manipulator, manipulator_x0, comorph.OptimizeOptions(mode=comorph.EditMode.FORCE, iterations=50, strategy=comorph.ForceStrategy.PAPER))
     assert manipulator.peak_actuator_force(result.x)[0] < 0.9 * manipulator.peak_actuator_force(manipulator_x0)[0]
     return {"initial": manipulator_x0, "optimised": result.x}
 

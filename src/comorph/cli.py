@@ -55,7 +55,7 @@ def optimize_command(
     delta: Optional[float] = typer.Option(None, "--delta", help="Change of --param per iteration, SI units (0.001 = +1 mm)."),
     iterations: int = typer.Option(1000, "--iterations", min=1, help="Iteration limit (the paper used 1000)."),
     rate: float = typer.Option(0.01, "--rate", help="Share of the peak force removed per iteration (force and motion modes)."),
-    strategy: ForceStrategy = typer.Option(ForceStrategy.PAPER, "--strategy", help="force and motion modes: paper (pin the peak force, the paper's rule) or minimax (lower every force near the peak at once; lower peaks on every bundled example, see benchmarks/RESULTS.md)."),
+    strategy: ForceStrategy = typer.Option(ForceStrategy.MINIMAX, "--strategy", help="force and motion modes: minimax (lower every force near the peak at once; lower peaks on every bundled example, see benchmarks/RESULTS.md) or paper (pin the single peak force, the paper's rule)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run directory. Default: runs/<spec name>-<mode>."),
     from_run: Optional[Path] = typer.Option(None, "--from-run", help="Start from the final design and motion of an earlier run."),
     report: bool = typer.Option(True, "--report/--no-report", help="Write report.html into the run directory at the end."),

@@ -66,6 +66,14 @@ class EditStep:
     timings: dict = field(default_factory=dict)
 
 
+def inequality_margins(g: np.ndarray, A2z: sp.spmatrix) -> np.ndarray:
+    """How far inside its bound each linearised inequality must end. A row that no free variable
+    enters (a pinned design parameter on its bound in motion mode) cannot be pushed inside:
+    it must only not get worse."""
+    has_free = np.diff(sp.csr_matrix(A2z).indptr) > 0
+    return np.where(has_free, INEQUALITY_MARGIN, np.minimum(INEQUALITY_MARGIN, np.maximum(g, 0.0)))
+
+
 def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
     w = np.empty(problem.layout.size)
     w[problem.layout.design_index] = weights.design
@@ -105,10 +113,7 @@ def solve_edit_step(
     free = np.setdiff1d(np.arange(n), pinned)
     A1z, A1y = lin.A1[:, free], lin.A1[:, pinned]
     A2z, A2y = lin.A2[:, free], lin.A2[:, pinned]
-    # A row that no free variable enters (a pinned design parameter on its bound in motion mode)
-    # cannot be pushed inside by the margin: require only that it does not get worse.
-    has_free = np.diff(sp.csr_matrix(A2z).indptr) > 0
-    margin = np.where(has_free, INEQUALITY_MARGIN, np.minimum(INEQUALITY_MARGIN, np.maximum(lin.g, 0.0)))
+    margin = inequality_margins(lin.g, A2z)
     # Equalities A1z dz = b_eq - A1y dy*t ; inequalities -A2z dz <= h_in + A2y dy*t.
     b_eq, h_in = -lin.r, lin.g - margin
     eq_y, in_y = A1y @ delta, A2y @ delta

@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.active_set import solve_least_norm_qp
-from comorph.solve.edit_step import INEQUALITY_MARGIN, EditStep, Linearization, QPSolver, StepWeights, largest_reachable_fraction, weight_vector
+from comorph.solve.edit_step import EditStep, inequality_margins, Linearization, QPSolver, StepWeights, largest_reachable_fraction, weight_vector
 from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult, optimize
 from comorph.solve.strategies import EditMode, ForceStrategy
 
@@ -64,7 +64,7 @@ def solve_minimax_step(
     select = sp.csc_matrix((sign, (np.arange(len(candidates)), tau_columns)), shape=(len(candidates), len(free)))
 
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
-    b_eq, h_in = -lin.r, lin.g - INEQUALITY_MARGIN
+    b_eq, h_in = -lin.r, lin.g - inequality_margins(lin.g, A2z)
     # Band rows as G dz <= h_band - theta * rate * peak:  sign * dtau <= peak - sign * tau.
     band = select
     h_band = peak - sign * tau[candidates]

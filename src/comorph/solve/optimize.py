@@ -35,7 +35,7 @@ class OptimizeOptions:
     min_fraction: float = 1.0 / 64  # smaller shares of the requested change count as stalled
     weights: StepWeights = StepWeights()
     solver: QPSolver = QPSolver.ACTIVE_SET
-    strategy: ForceStrategy = ForceStrategy.PAPER  # force and motion modes: how the peak is lowered
+    strategy: ForceStrategy = ForceStrategy.MINIMAX  # force and motion modes: how the peak is lowered (minimax won on every example, benchmarks/RESULTS.md)
 
 
 @dataclass
