@@ -342,7 +342,7 @@ def check_spec(spec: Spec) -> None:
     for group, members in spec.actuator_groups.items():
         for member in members:
             if member not in names:
-                raise SpecError(f"actuator_groups.{group}", f"names an unknown actuator '{member}'", f"use names from actuators")
+                raise SpecError(f"actuator_groups.{group}", f"names an unknown actuator '{member}'", "use names from actuators")
 
     task = spec.task
     if task.duration <= 0:

@@ -190,7 +190,7 @@ def solve_peak_force_nlp(problem: CoDesignProblem, x0: np.ndarray, options: NLPO
     scale = max(peak0, 1e-9)  # objective t / peak0: order one at the start
     t = ca.SX.sym("t")
     tau = c.x[layout.tau_index.ravel().tolist()]
-    n_tau, n_eq, n_bounded = tau.numel(), c.residuals.numel(), c.bounded.numel()
+    n_tau, n_eq = tau.numel(), c.residuals.numel()
     g = ca.vertcat(c.residuals, c.bounded, tau - t, tau + t)
     margin = options.inequality_margin
     lbg = np.concatenate([np.zeros(n_eq), c.bounded_lower + margin, np.full(n_tau, -np.inf), np.zeros(n_tau)])

@@ -11,7 +11,7 @@ import numpy as np
 
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.edit_step import EditRequest, Linearization, QPSolver, StepWeights, solve_edit_step
+from comorph.solve.edit_step import Linearization, QPSolver, StepWeights
 from comorph.solve.retraction import retract
 from comorph.solve.strategies import EditMode, ForceStrategy, make_strategy
 
@@ -90,10 +90,6 @@ def check_starting_point(problem: CoDesignProblem, x0: np.ndarray, options: Opti
             f"the starting point violates the constraints (E = {error:.3g}, worst: "
             f"{problem.tightest_inequality(x0)}); re-create it from the spec"
         )
-
-
-def _scaled(request: EditRequest, scale: float) -> EditRequest:
-    return EditRequest(request.pinned, request.delta * scale, request.description)
 
 
 def optimize(
