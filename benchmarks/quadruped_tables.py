@@ -123,7 +123,7 @@ def facts(initial: dict[str, Point]) -> str:
     lines += ["", "| task | peak (N) | critical | front peak (N) | rear peak (N) | actuator lengths (m) | min normal force (N) | mean arms lh_hip_a, lh_hip_b about body_hip / hip_thigh (cm) | lh knee, ankle arms (cm) |", "|---|---|---|---|---|---|---|---|---|"]
     for task, point in initial.items():
         p, x = point.problem, point.x
-        lengths = p.stroke.lengths(x)
+        lengths = p.stroke.values(x)
         normal = p.layout.contact_forces(x)[..., 2][p.layout.stance].min()
         arm = {(a, j): 100 * mean_arm(point, a, j) for a in ("lh_hip_a", "lh_hip_b", "lh_knee_act", "lh_ankle_act") for j in ("lh_body_hip", "lh_hip_thigh", "lh_knee", "lh_ankle")}
         groups = p.peak_per_group(x)

@@ -58,7 +58,8 @@ def measure(spec_path, iterations: int, paper_iterations: int) -> dict:
     t0 = time.perf_counter()
     spec = comorph.load_spec(spec_path)
     problem = comorph.problem_from_spec(spec)
-    x_probe = problem.layout.pack(problem.robot.design_values, np.zeros((problem.layout.frames, problem.robot.nq)), np.zeros((problem.layout.frames, problem.robot.na)))
+    x_probe = np.zeros(problem.layout.size)
+    x_probe[problem.layout.design_index] = problem.robot.design_values
     problem.equalities.calc_diff(x_probe)  # the first evaluation includes CasADi's lazy set-up
     problem.inequalities.calc_diff(x_probe)
     setup = time.perf_counter() - t0

@@ -53,6 +53,6 @@ def perturbed_point(problem, rng, scale=0.05):
     x[layout.design_index] += (robot.design_upper - robot.design_lower) * rng.uniform(-0.03, 0.03, size=robot.np)
     x[layout.q_index] += rng.normal(scale=scale, size=layout.q_index.shape)
     x[layout.tau_index] += rng.normal(scale=10.0, size=layout.tau_index.shape)
-    stance = layout.contact_force_index[layout.stance].ravel()
+    stance = layout.contact_force_columns
     x[stance] += rng.normal(scale=5.0, size=stance.shape)
     return x

@@ -18,7 +18,7 @@ def pinocchio_model(robot, design: np.ndarray) -> pin.Model:
     joint_ids = []
     for i in range(len(robot.link_names)):
         parent = root if robot.parent[i] < 0 else joint_ids[robot.parent[i]]
-        joint_id = model.addJoint(parent, pin.JointModelRevoluteUnaligned(robot.joint_axis[i]), pin.SE3(np.eye(3), origins[i]), robot.joint_names[i])
+        joint_id = model.addJoint(parent, pin.JointModelRevoluteUnaligned(robot.joint_axis[i]), pin.SE3(robot.joint_origin_rotation[i], origins[i]), robot.joint_names[i])
         model.appendBodyToJoint(joint_id, _inertia(props[i, 0], props[i, 1:4], props[i, 4:].reshape(3, 3)), pin.SE3.Identity())
         model.addBodyFrame(robot.link_names[i], joint_id, pin.SE3.Identity(), 0)
         joint_ids.append(joint_id)

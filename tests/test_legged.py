@@ -2,6 +2,7 @@
 plan scale, gaits and plan files, symmetric designs."""
 
 import copy
+import json
 
 import casadi as ca
 import numpy as np
@@ -201,9 +202,12 @@ def test_plan_scale_scales_the_plan_and_its_columns_match_finite_differences():
             e = np.zeros_like(x)
             e[k] = step
             assert np.allclose(J[:, k], (s.calc(x + e) - s.calc(x - e)) / (2 * step), atol=1e-6), s.name
-    # A step of kappa_x stretches the step length, and the run stays feasible.
+    # A step of kappa_x stretches the step length, and the run stays feasible; kappa_y, whose
+    # bounds coincide, stays exactly at 1 and does not block the steps.
     result = optimize(problem, x, OptimizeOptions(mode=EditMode.FORCE, iterations=3))
+    assert len(result.history) == 3, result.message
     assert problem.constraint_error(result.x) <= 1e-6 and problem.inequality_violation(result.x) <= 1e-9
+    assert abs(result.x[kappa[1]] - 1.0) <= 1e-12
 
 
 def test_a_plan_file_in_csv_or_yaml_gives_the_same_plan_as_the_gait(tmp_path):
@@ -284,3 +288,30 @@ def test_a_missing_plan_file_is_a_one_line_error(tmp_path):
     (tmp_path / "spec.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(SpecError, match=r"task.plan_file: no such file"):
         plan_from_spec(comorph.load_spec(tmp_path / "spec.yaml"))
+
+
+def test_a_run_of_a_plan_file_task_continues_from_anywhere(tmp_path, monkeypatch):
+    """The run's spec.yaml keeps the plan file's absolute path, so --from-run works from any
+    directory, and the design.yaml it writes (joints only in initial_pose_deg) reads back."""
+    from typer.testing import CliRunner
+
+    from comorph.cli import app
+
+    plan = plan_from_spec(quadruped_with())
+    yaml_plan = {"base_position": plan.base_position.tolist(), "feet": {f: plan.targets[f].tolist() for f in plan.contact_names}, "contacts": {f: plan.contacts[f].astype(int).tolist() for f in plan.contact_names}}
+    (tmp_path / "plans").mkdir()
+    (tmp_path / "plans" / "walk.yaml").write_text(yaml.safe_dump(yaml_plan))
+    data = copy.deepcopy(BASE)
+    del data["task"]["gait"]
+    data["task"]["plan_file"] = "plans/walk.yaml"
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(data))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    first = CliRunner().invoke(app, ["optimize", str(tmp_path / "spec.yaml"), "--iterations", "2", "--no-report", "--out", str(tmp_path / "run1")])
+    assert first.exit_code == 0, first.output
+    second = CliRunner().invoke(app, ["optimize", "--from-run", str(tmp_path / "run1"), "--iterations", "1", "--no-report", "--out", str(tmp_path / "run2")])
+    assert second.exit_code == 0, second.output
+    design = comorph.load_spec(tmp_path / "run1" / "design.yaml")
+    assert len(design.task.initial_pose_deg) == len(design.links)
+    assert json.loads((tmp_path / "run1" / "result.json").read_text())["solver"] == "edit steps (active-set QP)"

@@ -27,7 +27,19 @@ from comorph.results.report import FIGURES_FOLDER, REPORT_FILE, write_report, wr
 from conftest import MANIPULATOR, SPATIAL_ARM, random_design
 from pinocchio_reference import pinocchio_model
 
-FIGURES = ["critical_actuator", "design_picture", "actuator_profiles", "evolution", "constraint_error"]
+MOTION_FIGURES = ["critical_actuator", "design_picture", "actuator_profiles"]
+HISTORY_FIGURES = ["evolution", "constraint_error"]
+
+
+def task_views(run: dict) -> list[tuple[str, dict]]:
+    """(figure and table prefix, the run seen as one task): one entry, or one per task of a multi-task run."""
+    if not run.get("tasks"):
+        return [("", run)]
+    views = []
+    for task in run["tasks"]:
+        view = dict(run, times=run["times"][task], initial=run["initial"]["tasks"][task], final=run["final"]["tasks"][task])
+        views.append((f"{task}_", view))
+    return views
 
 
 def _run(directory, spec, problem, options, x0, from_run=None):
@@ -48,7 +60,7 @@ def _make_runs(spec_path, tmp_path_factory):
     return _RUNS[spec_path]
 
 
-@pytest.fixture(scope="module", params=bundled_specs(), ids=lambda p: p.parent.name)
+@pytest.fixture(scope="module", params=bundled_specs(), ids=lambda p: f"{p.parent.name}/{p.stem}")
 def runs(request, tmp_path_factory):
     return _make_runs(request.param, tmp_path_factory)
 
@@ -123,7 +135,8 @@ def _check_cell(cell, value, number_format):
 def test_report_and_figures_are_written_and_not_blank(runs):
     root, report = runs
     assert report == root / "edit" / REPORT_FILE and report.stat().st_size > 50_000
-    names = FIGURES + (["actuator_strokes"] if any(a["type"] == "linear" for a in yaml.safe_load((root / "edit" / "spec.yaml").read_text())["actuators"]) else [])
+    motion = MOTION_FIGURES + (["actuator_strokes"] if any(a["type"] == "linear" for a in yaml.safe_load((root / "edit" / "spec.yaml").read_text())["actuators"]) else [])
+    names = [prefix + name for prefix, _ in task_views(_json(root / "edit" / "result.json")) for name in motion] + HISTORY_FIGURES
     for name in names:
         png, svg = root / "edit" / FIGURES_FOLDER / f"{name}.png", root / "edit" / FIGURES_FOLDER / f"{name}.svg"
         assert png.stat().st_size > 10_000 and svg.stat().st_size > 10_000, name
@@ -160,7 +173,11 @@ def test_comparison_table_equals_result_json(runs):
         _check_cell(cell, point["constraint_error"], ".1e")
     for cell, point in zip(rows["total mass (kg)"], points):
         _check_cell(cell, point["total_mass"], ".3f")
-    assert [c[1] for c in rows["critical actuator"]] == [f"{p['peak_actuator']} @ frame {p['peak_frame']}" for p in points]
+    tasks = [f"{p['peak_task']} " if "peak_task" in p else "" for p in points]
+    assert [c[1] for c in rows["critical actuator"]] == [f"{p['peak_actuator']} @ {t}frame {p['peak_frame']}" for p, t in zip(points, tasks)]
+    for task in points[0].get("peak_per_task", {}):
+        for cell, point in zip(rows[f"peak, task {task}"], points):
+            _check_cell(cell, point["peak_per_task"][task], ".4g")
     assert [c[1] for c in rows["iterations"]] == ["", str(force["iterations"]), str(edit["iterations"]), str(motion["iterations"])]
     assert force["iterations"] == 8 and motion["iterations"] == 5
 
@@ -176,11 +193,14 @@ def test_design_and_peak_tables_equal_result_json_and_spec(runs):
         expected = [bounds[name]["lower"], bounds[name]["upper"], before["design"][name], after["design"][name], after["design"][name] - before["design"][name]]
         for cell, value in zip(cells, expected, strict=True):
             _check_cell(cell, value, ".4f")
-    peaks = dict(tables["peaks"]["rows"])
-    assert list(peaks) == list(before["peak_per_actuator"])
-    for name, cells in peaks.items():
-        for cell, value in zip(cells, [before["peak_per_actuator"][name], after["peak_per_actuator"][name]], strict=True):
-            _check_cell(cell, value, ".1f")
+    starts = dict(task_views(_json(root / "force" / "result.json")))
+    for prefix, view in task_views(_json(root / "edit" / "result.json")):
+        before, after = starts[prefix]["initial"], view["final"]
+        peaks = dict(tables["peaks_" + prefix.rstrip("_") if prefix else "peaks"]["rows"])
+        assert list(peaks) == list(before["peak_per_actuator"])
+        for name, cells in peaks.items():
+            for cell, value in zip(cells, [before["peak_per_actuator"][name], after["peak_per_actuator"][name]], strict=True):
+                _check_cell(cell, value, ".1f")
 
 
 def test_report_contains_the_spec(runs):
@@ -210,16 +230,18 @@ def test_evolution_concatenates_the_from_run_chain(runs):
 
 def test_critical_actuator_profiles_are_the_recorded_forces(runs):
     root, _ = runs
-    force, motion = _json(root / "force" / "result.json"), _json(root / "motion" / "result.json")
     spec = comorph.load_spec(root / "force" / "spec.yaml")
-    critical = force["final"]["peak_actuator"]
-    figure = critical_actuator_figure([force, motion], spec, critical)
-    lines = [line for line in figure.axes[0].get_lines() if line.get_label().startswith(("initial", "design", "motion"))]
-    k = force["actuators"].index(critical)
-    expected = [np.array(p["tau"])[:, k] for p in (force["initial"], force["final"], motion["final"])]
-    assert len(lines) == 3
-    for line, tau in zip(lines, expected):
-        assert np.array_equal(line.get_xdata(), force["times"]) and np.array_equal(line.get_ydata(), tau)
+    motions = dict(task_views(_json(root / "motion" / "result.json")))
+    for prefix, force in task_views(_json(root / "force" / "result.json")):
+        motion = motions[prefix]
+        critical = force["final"]["peak_actuator"]
+        figure = critical_actuator_figure([force, motion], spec, critical)
+        lines = [line for line in figure.axes[0].get_lines() if line.get_label().startswith(("initial", "design", "motion"))]
+        k = force["actuators"].index(critical)
+        expected = [np.array(p["tau"])[:, k] for p in (force["initial"], force["final"], motion["final"])]
+        assert len(lines) == 3
+        for line, tau in zip(lines, expected):
+            assert np.array_equal(line.get_xdata(), force["times"]) and np.array_equal(line.get_ydata(), tau)
 
 
 def test_write_run_report_writes_into_the_run_directory(runs):

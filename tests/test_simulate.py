@@ -1,13 +1,17 @@
 """Physics replay in MuJoCo: the planned motion is tracked, and the optimised forces are what make it so.
 
-Tolerances are measured values with head room (see the README): with the optimised forces as
-feed-forward the hand passes within 0.06 mm of every target; PD alone misses by about 4 mm.
+Tolerances are measured values with head room (see the README): on the manipulator, with the
+optimised forces as feed-forward the hand passes within 0.09 mm of every target, PD alone misses
+by about 14 mm; the four-bar arm tracks through MuJoCo's closed linkage; the servo quadruped walks
+its cycle open loop on the ground without falling.
 """
 
 import numpy as np
 import pytest
+from conftest import FOURBAR_ARM, QUADRUPED_SERVO
 
 import comorph
+from comorph.results.replay_reference import reference_motion
 from comorph.results.simulate import SimulationOptions, pearson, simulate
 
 TRACKING_TOLERANCE_M = 0.5e-3  # hand to target at every frame, with feed-forward
@@ -79,3 +83,96 @@ def test_pearson_matches_numpy():
     a, b = rng.normal(size=50), rng.normal(size=50)
     assert pearson(a, b) == pytest.approx(np.corrcoef(a, b)[0, 1], rel=1e-12)
     assert np.isnan(pearson(np.ones(5), a[:5]))
+
+
+# ---- the four-bar arm: the servo drives the shoulder through MuJoCo's closed linkage --------
+
+
+@pytest.fixture(scope="module")
+def fourbar_replays():
+    problem = comorph.problem_from_spec(comorph.load_spec(FOURBAR_ARM))
+    x0 = problem.initial_guess()
+    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(mode=comorph.EditMode.FORCE, iterations=30))
+    assert problem.peak_actuator_force(result.x)[0] < 0.9 * problem.peak_actuator_force(x0)[0]
+    points = {"initial": x0, "optimised": result.x}
+    return {(label, ff): simulate(problem, x, SimulationOptions(feed_forward=ff)) for label, x in points.items() for ff in (True, False)}
+
+
+@pytest.mark.parametrize("label", ["initial", "optimised"])
+def test_fourbar_arm_replay_tracks_through_the_simulated_linkage(fourbar_replays, label):
+    """The loop stays closed (MuJoCo's soft connect constraint opens by micrometres), MuJoCo's
+    crank turns at comorph's servo angle, and the hand follows the plan."""
+    report = fourbar_replays[label, True]
+    assert not report.fell, report.fell_reason
+    assert report.end_effector_error_max < 1e-3
+    assert report.trace.loop_gap[0].max() < 1e-12 and abs(report.trace.servo_angle_gap[0]).max() < 1e-12
+    assert report.loop_gap_max < 1e-4
+    assert report.servo_angle_gap_max < 1e-3
+    assert report.mean_correlation > 0.95
+    for name, peak in report.peak_predicted_force.items():
+        assert report.peak_simulated_force[name] == pytest.approx(peak, rel=0.15)
+    without = fourbar_replays[label, False]
+    assert without.end_effector_error_max > 10 * report.end_effector_error_max
+
+
+# ---- the servo quadruped: open loop on the ground, no balance controller ---------------------
+
+
+@pytest.fixture(scope="module")
+def quadruped_problem():
+    return comorph.problem_from_spec(comorph.load_spec(QUADRUPED_SERVO))
+
+
+@pytest.fixture(scope="module")
+def quadruped_replays(quadruped_problem):
+    problem = quadruped_problem
+    x0 = problem.initial_guess()
+    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(mode=comorph.EditMode.FORCE, iterations=5))
+    assert problem.peak_actuator_force(result.x)[0] < problem.peak_actuator_force(x0)[0]
+    return {
+        ("initial", True): simulate(problem, x0),
+        ("initial", False): simulate(problem, x0, SimulationOptions(feed_forward=False)),
+        ("optimised", True): simulate(problem, result.x),
+    }
+
+
+@pytest.mark.parametrize("label", ["initial", "optimised"])
+def test_servo_quadruped_walks_its_cycle_without_falling(quadruped_replays, quadruped_problem, label):
+    report = quadruped_replays[label, True]
+    robot = quadruped_problem.robot
+    assert not report.fell, report.fell_reason
+    assert report.timestep <= 1e-4  # contacts take the fine default step
+    assert report.base_error_max < 0.02 and report.base_tilt_max < np.deg2rad(5)
+    assert report.end_effector_error_max < 0.01
+    assert report.trace.base_height_ratio.min() > 0.9
+    assert set(report.peak_simulated_force) == set(robot.actuator_names) == set(report.correlation)
+    assert all(np.isfinite(list(report.correlation.values())))
+    assert report.mean_correlation > 0.6
+    assert np.allclose(report.trace.q[0], report.trace.q_reference[0], rtol=0, atol=1e-12)  # starts on the plan (through a quaternion)
+
+
+def test_servo_quadruped_needs_its_feed_forward(quadruped_replays):
+    """PD alone carries the body on stiff servos but drifts and tilts far more."""
+    with_forces, without = quadruped_replays["initial", True], quadruped_replays["initial", False]
+    assert without.base_error_max > 3 * with_forces.base_error_max
+    assert without.base_tilt_max > 3 * with_forces.base_tilt_max
+    assert without.mean_correlation < with_forces.mean_correlation
+
+
+def test_legged_reference_keeps_stance_feet_put_and_passes_the_frames(quadruped_problem):
+    problem = quadruped_problem
+    robot, plan, x = problem.robot, problem.plan, problem.initial_guess()
+    design = problem.layout.design(x)
+    times = np.linspace(0.0, plan.times[-1], 601)
+    q_reference, _ = reference_motion(problem, x, times)
+    at_frames, _ = reference_motion(problem, x, plan.times)
+    assert np.allclose(at_frames, problem.layout.q(x), rtol=0, atol=1e-9)
+    feet = robot.end_effector_positions.map(len(times))(q_reference.T, design).full().T.reshape(len(times), -1, 3)
+    stance = plan.stance()
+    for c, foot in enumerate(plan.contact_names):
+        k = robot.end_effector_names.index(foot)
+        assert feet[:, k, 2].min() > -2e-5  # never into the ground (by more than 0.02 mm between samples)
+        for i in range(plan.frames - 1):
+            if stance[i, c] and stance[i + 1, c]:
+                during = feet[(times >= plan.times[i]) & (times <= plan.times[i + 1]), k]
+                assert np.abs(during - during[0]).max() < 2e-5

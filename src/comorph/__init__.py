@@ -10,6 +10,7 @@ from comorph.errors import ComorphError, SpecError, SpecWarning, TaskError  # no
 from comorph.model import Robot, build_robot  # noqa: E402
 from comorph.plan import MotionPlan, plan_from_spec  # noqa: E402
 from comorph.problem import CoDesignProblem, VariableLayout  # noqa: E402
+from comorph.problem.multitask import MultiTaskProblem  # noqa: E402
 from comorph.solve import (  # noqa: E402
     EditMode,
     EditRequest,
@@ -26,13 +27,17 @@ from comorph.solve import (  # noqa: E402
 from comorph.spec import Spec, load_spec, parse_spec  # noqa: E402
 
 
-def problem_from_spec(spec: Spec) -> CoDesignProblem:
-    """The co-design problem of a validated spec: its robot performing its task."""
-    return CoDesignProblem(build_robot(spec), plan_from_spec(spec))
+def problem_from_spec(spec: Spec) -> CoDesignProblem | MultiTaskProblem:
+    """The co-design problem of a validated spec: its robot performing its task, or (a spec with
+    `tasks`) one design shared by all its tasks."""
+    robot = build_robot(spec)
+    if not spec.multi_task:
+        return CoDesignProblem(robot, plan_from_spec(spec))
+    return MultiTaskProblem(robot, {name: plan_from_spec(spec.single_task(name)) for name in spec.task_names})
 
 
 __all__ = [
-    "CoDesignProblem", "ComorphError", "EditMode", "EditRequest", "ForceStrategy", "MotionPlan", "OptimizeOptions", "OptimizeResult",
+    "CoDesignProblem", "ComorphError", "MultiTaskProblem", "EditMode", "EditRequest", "ForceStrategy", "MotionPlan", "OptimizeOptions", "OptimizeResult",
     "QPSolver", "Robot", "Spec", "SpecError", "SpecWarning", "StepWeights", "StopReason", "TaskError", "VariableLayout",
     "build_robot", "load_spec", "optimize", "parse_spec", "plan_from_spec", "problem_from_spec", "retract", "solve_edit_step",
 ]

@@ -83,7 +83,7 @@ def optimize_command(
         if from_run is not None and out.resolve() == from_run.resolve():
             _fail(f"--out: {out} is the run this one continues; give another --out so that run is kept")
         check_starting_point(problem, x0, options)  # before anything is written
-        recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run)
+        recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run, solver="IPOPT NLP (peak force, epigraph form)" if nlp_options is not None else None)
         peak0 = problem.peak_actuator_force(x0)[0]
         console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak force {peak0:.1f} N")
         if nlp_options is not None:  # one record: the NLP's result
@@ -109,6 +109,9 @@ def optimize_command(
     change = 100.0 * (final - peak0) / peak0
     console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))
     console.print(f"peak actuator force {peak0:.1f} N -> {final:.1f} N ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
+    if spec.multi_task:
+        before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
+        console.print("per task: " + ", ".join(f"{name} {before[name]:.3g} -> {after[name]:.3g}" for name in before))
     console.print(f"run record: {out}/result.json, history.jsonl, design.yaml")
     if report:
         from comorph.results.report import write_run_report  # matplotlib loads only here
@@ -128,7 +131,7 @@ def show_command(runs: list[Path] = typer.Argument(..., metavar="RUN...", help="
 
 # Commands that live beside the stage they serve register themselves here, one line each:
 # a module defines `register(app: typer.Typer) -> None` and is listed below.
-COMMAND_MODULES: list[str] = ["comorph.results.report_command", "comorph.results.export_command", "comorph.results.simulate_command"]
+COMMAND_MODULES: list[str] = ["comorph.results.report_command", "comorph.results.export_command", "comorph.results.simulate_command", "comorph.results.view_command", "comorph.model.import_command"]
 
 
 def _register_commands() -> None:

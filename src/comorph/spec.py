@@ -11,6 +11,7 @@ import warnings
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
@@ -45,17 +46,35 @@ class PointSpec(_Strict):
 
 
 class JointSpec(_Strict):
+    """A revolute joint at `anchor` + `offset` on its parent link (in the parent's frame).
+
+    `rpy_deg` = [roll, pitch, yaw] is a fixed rotation of the joint frame relative to the parent
+    link frame, applied after the offset and before the joint turns (URDF's `<origin rpy>`:
+    R_origin = Rz(yaw) Ry(pitch) Rx(roll)). `axis` is expressed in that rotated frame, and the
+    child link frame is R_WL = R_WP R_origin R(axis, q) at p_WL = p_WP + R_WP (anchor + offset).
+    """
+
     name: str
     type: Literal["revolute"] = "revolute"
     axis: Vector3
     anchor: Literal["start", "end"] = "end"  # where on the parent link the joint sits
     offset: ScalarVector3 = (0.0, 0.0, 0.0)
+    rpy_deg: Vector3 = (0.0, 0.0, 0.0)  # fixed rotation of the joint frame (URDF origin rpy), degrees
     lower_deg: float = -180.0
     upper_deg: float = 180.0
 
 
 class LinkSpec(_Strict):
-    """A box-shaped link along its local x axis, from its joint (x = 0) to x = length."""
+    """A link along its local x axis, from its joint (x = 0) to x = length, drawn as a box of
+    length x width x height ('end' points sit at x = length).
+
+    Its mass is either the box's, from `density`, or explicit: `mass`, `com` (in the link frame)
+    and `inertia` = [ixx, iyy, izz, ixy, ixz, iyz] about the com in link axes (URDF's tensor
+    entries). When `length` changes (a design parameter), explicit inertia is either `kept` as
+    given, or follows the length as a box would (`inertia_scaling: box`): the body is stretched
+    along x by s = length / inertia_length, so its mass and com x are multiplied by s and its
+    second moments about the com by s (y, z) and s^3 (x) — exact for a box of any density.
+    """
 
     name: str
     parent: str
@@ -63,7 +82,12 @@ class LinkSpec(_Strict):
     length: Scalar
     width: float  # along local y
     height: float  # along local z
-    density: float
+    density: float | None = None  # kg/m^3: mass and inertia of the box
+    mass: float | None = None  # kg: explicit mass (with com and inertia instead of density)
+    com: Vector3 | None = None  # m, centre of mass in the link frame
+    inertia: tuple[float, float, float, float, float, float] | None = None  # kg m^2, about the com
+    inertia_scaling: Literal["kept", "box"] = "kept"  # how explicit inertia follows a length change
+    inertia_length: float | None = None  # m, the length the explicit inertia is given at (default: length's value)
 
 
 class BaseSpec(_Strict):
@@ -78,6 +102,10 @@ class BaseSpec(_Strict):
     width: float | None = None
     height: float | None = None
     mass: float | None = None  # floating: kg (the box's inertia follows from its size)
+    # floating, optional: explicit centre of mass (base frame) and inertia [ixx, iyy, izz, ixy, ixz,
+    # iyz] about it, instead of the box's; the box then only draws the body.
+    com: Vector3 | None = None
+    inertia: tuple[float, float, float, float, float, float] | None = None
     pitch_limit_deg: float = 80.0  # floating: keeps the Z-Y-X angles away from their singularity
     optimize_trajectory: bool = False  # floating: let the base move off its planned trajectory
 
@@ -165,6 +193,28 @@ class GaitSpec(_Strict):
     stance_width: float | None = None
     order: list[str] | None = None  # walk: swing order of the feet (default: the footholds' order)
     sway: float = 0.0  # m, sideways body sway toward the support side (walk)
+    # m: if given, the base shifts horizontally (as little as it can) so the whole robot's centre
+    # of mass stays this far inside the support polygon at every frame (comorph.plan.balance).
+    com_margin: float | None = None
+
+
+class RollGaitSpec(_Strict):
+    """The tumbling gait of a tetrahedral robot (comorph.plan.rolling): its four feet are the
+    vertices of a regular tetrahedron standing on one face, which rolls over the edge along the
+    world x axis toward +y. The top foot lands beyond the edge, the body moves over it with four
+    feet down, and the back foot rises to the top: the last pose is the first one mirrored in the
+    vertical plane through the edge, the top and back feet's roles swapped."""
+
+    type: Literal["roll"]
+    feet: list[str]  # [edge foot at +x, edge foot at -x, back foot, top foot]
+    edge_length: float  # m, side of the tetrahedron
+    base_height: float  # m, height of the base frame at the first and last frames
+    base_rpy_deg: Vector3 = (0.0, 0.0, 0.0)  # body orientation at the first frame (top leg up)
+    four_foot_support: float = 3 / 7  # share of the cycle with all four feet on the ground
+    com_margin: float = 0.015  # m, as GaitSpec.com_margin (the roll always balances)
+
+
+AnyGaitSpec = Annotated[Union[GaitSpec, RollGaitSpec], Field(discriminator="type")]
 
 
 class TaskSpec(_Strict):
@@ -178,11 +228,20 @@ class TaskSpec(_Strict):
     friction_coefficient: float = 0.8
     cyclic: bool = False  # first and last frames coincide in joint space; differences wrap around
     plan_scale: PlanScaleSpec | None = None
-    gait: GaitSpec | None = None  # generate targets, base trajectory and contacts
+    gait: AnyGaitSpec | None = None  # generate targets, base trajectory and contacts
     plan_file: str | None = None  # read them from a CSV or YAML file (path relative to the spec)
 
 
+class TaskReference(_Strict):
+    """A task taken from another spec file (path relative to this spec); its robot must be this one."""
+
+    spec: str
+
+
 class Spec(_Strict):
+    """A robot and its task, or (multi-task co-design) a robot and several named tasks that share
+    one design: `tasks` instead of `task`, each inline or taken from another spec of the same robot."""
+
     name: str
     gravity: Vector3 = (0.0, 0.0, -9.81)
     base: BaseSpec = BaseSpec()
@@ -192,12 +251,34 @@ class Spec(_Strict):
     end_effectors: list[EndEffectorSpec] = []
     actuators: list[ActuatorSpec]
     actuator_groups: dict[str, list[str]] = {}  # report the peak of each group (e.g. front vs rear legs)
-    task: TaskSpec
+    task: TaskSpec | None = None
+    tasks: dict[str, Union[TaskSpec, TaskReference]] | None = None
     _directory: Path | None = PrivateAttr(default=None)  # where the spec file is, for relative paths
+    _task_directories: dict[str, Path] = PrivateAttr(default_factory=dict)  # tasks from other files
 
     @property
     def directory(self) -> Path | None:
         return self._directory
+
+    @property
+    def multi_task(self) -> bool:
+        return self.tasks is not None
+
+    @property
+    def task_names(self) -> list[str]:
+        return list(self.tasks) if self.tasks is not None else ["task"]
+
+    def single_task(self, name: str) -> "Spec":
+        """This robot with one of its tasks, as a plain single-task spec (plan files resolve
+        relative to the file the task came from)."""
+        if self.tasks is None:
+            return self
+        task = self.tasks[name]
+        if isinstance(task, TaskReference):
+            raise SpecError(f"tasks.{name}.spec", "was not resolved", "load the spec with load_spec, which reads referenced files")
+        single = self.model_copy(update={"task": task, "tasks": None})
+        single._directory = self._task_directories.get(name, self._directory)
+        return single
 
 
 def _format_location(loc: tuple) -> str:
@@ -207,8 +288,9 @@ def _format_location(loc: tuple) -> str:
     return text
 
 
-def parse_spec(data: dict, source: str = "spec") -> Spec:
-    """Validate a spec dictionary: pydantic for the shape, then the cross-references."""
+def parse_spec(data: dict, source: str = "spec", directory: str | Path | None = None) -> Spec:
+    """Validate a spec dictionary: pydantic for the shape, then the cross-references. Tasks taken
+    from other spec files are read relative to `directory` (default: the working directory)."""
     if not isinstance(data, dict):
         raise SpecError(source, "is not a mapping of fields", "write the spec as YAML key: value pairs")
     try:
@@ -216,7 +298,7 @@ def parse_spec(data: dict, source: str = "spec") -> Spec:
     except ValidationError as error:
         first = error.errors()[0]
         # Union members report their own name in loc; drop those to name the field the user wrote.
-        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar"))
+        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar", "TaskSpec", "TaskReference", "walk", "trot", "roll"))
         field = _format_location(loc) or source
         kind = first["type"]
         if kind == "missing":
@@ -227,8 +309,44 @@ def parse_spec(data: dict, source: str = "spec") -> Spec:
         if kind == "extra_forbidden":
             raise SpecError(field, "is not a known field", "remove it or check its spelling") from None
         raise SpecError(field, first["msg"].lower(), "fix its value") from None
+    spec._directory = None if directory is None else Path(directory).resolve()
+    _resolve_task_references(spec, Path(directory or "."))
     check_spec(spec)
     return spec
+
+
+def _robot_structure(spec: Spec) -> dict:
+    """What makes two specs the same robot: names, topology and joint limits, not the design values."""
+    return {
+        "base": spec.base.type,
+        "links": [(l.name, l.parent, l.joint.name, tuple(l.joint.axis), tuple(l.joint.rpy_deg)) for l in spec.links],
+        "joint limits": [(l.joint.lower_deg, l.joint.upper_deg) for l in spec.links],
+        "end_effectors": [(e.name, e.link) for e in spec.end_effectors],
+        "actuators": [(a.name, a.type) for a in spec.actuators],
+    }
+
+
+def _resolve_task_references(spec: Spec, directory: Path) -> None:
+    """Replace every `tasks.<name>: {spec: file}` by that file's task, after checking its robot."""
+    for name, task in (spec.tasks or {}).items():
+        if not isinstance(task, TaskReference):
+            continue
+        where = f"tasks.{name}.spec"
+        path = directory / task.spec
+        if not path.is_file():
+            raise SpecError(where, f"no such spec file '{task.spec}'", "give a path relative to this spec")
+        try:
+            other = load_spec(path)
+        except SpecError as error:
+            raise SpecError(where, f"'{task.spec}' is not a valid spec ({error})", "fix that file first") from None
+        if other.tasks is not None:
+            raise SpecError(where, f"'{task.spec}' is itself a multi-task spec", "reference single-task specs")
+        mine, theirs = _robot_structure(spec), _robot_structure(other)
+        for part in mine:
+            if mine[part] != theirs[part]:
+                raise SpecError(where, f"'{task.spec}' describes a different robot (its {part} differ)", "reference specs of this same robot, or list the task inline")
+        spec.tasks[name] = other.task
+        spec._task_directories[name] = other.directory
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -241,9 +359,7 @@ def load_spec(path: str | Path) -> Spec:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise SpecError(str(path), f"is not valid YAML{where}", "fix the YAML syntax") from None
-    spec = parse_spec(data, source=str(path))
-    spec._directory = path.resolve().parent
-    return spec
+    return parse_spec(data, source=str(path), directory=path.resolve().parent)
 
 
 def check_spec(spec: Spec) -> None:
@@ -281,13 +397,11 @@ def check_spec(spec: Spec) -> None:
         if link.joint.name in joint_names:
             raise SpecError(f"{where}.joint.name", f"joint '{link.joint.name}' is defined twice", "give each joint a unique name")
         scalar(link.length, f"{where}.length", positive=True)
-        for field in ("width", "height", "density"):
+        for field in ("width", "height"):
             if getattr(link, field) <= 0:
                 raise SpecError(f"{where}.{field}", f"must be positive (got {getattr(link, field)})", "give a positive SI value")
-        for field in ("width", "height"):
             scalar(getattr(link, field), f"{where}.{field}")
-        if link.density > PLAUSIBLE_DENSITY:
-            warnings.warn(f"{where}.density = {link.density} kg/m^3 is implausibly high: density is in kg/m^3", SpecWarning, stacklevel=2)
+        _check_link_inertia(spec, link, where)
         if sum(a * a for a in link.joint.axis) < 1e-12:
             raise SpecError(f"{where}.joint.axis", "is the zero vector", "give a direction such as [0, 1, 0]")
         if link.joint.lower_deg >= link.joint.upper_deg:
@@ -344,67 +458,152 @@ def check_spec(spec: Spec) -> None:
             if member not in names:
                 raise SpecError(f"actuator_groups.{group}", f"names an unknown actuator '{member}'", "use names from actuators")
 
-    task = spec.task
+    if (spec.task is None) == (spec.tasks is None):
+        raise SpecError("task", "a spec needs either task or tasks (several tasks sharing one design)", "give exactly one of them")
+    if spec.tasks is not None:
+        if not spec.tasks:
+            raise SpecError("tasks", "is empty", "list at least one task")
+        if not spec.parameters:
+            raise SpecError("parameters", "a multi-task spec optimises one design shared by its tasks, but declares no design parameter", "declare the parameters the tasks share and use them in links or actuators")
+    for name, task in (spec.tasks or {"task": spec.task}).items():
+        _check_task(spec, task, "task" if spec.tasks is None else f"tasks.{name}", ee_names)
+
+
+def _check_task(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) -> None:
     if task.duration <= 0:
-        raise SpecError("task.duration", f"must be positive (got {task.duration})", "give the duration in seconds")
+        raise SpecError(f"{prefix}.duration", f"must be positive (got {task.duration})", "give the duration in seconds")
     for name, rows in task.targets.items():
         if name not in ee_names:
-            raise SpecError(f"task.targets.{name}", "names an unknown end effector", f"use one of {ee_names}")
+            raise SpecError(f"{prefix}.targets.{name}", "names an unknown end effector", f"use one of {ee_names}")
         if len(rows) != task.frames:
-            raise SpecError(f"task.targets.{name}", f"has {len(rows)} positions for {task.frames} frames", "give one position per frame")
+            raise SpecError(f"{prefix}.targets.{name}", f"has {len(rows)} positions for {task.frames} frames", "give one position per frame")
         for k, row in enumerate(rows):
             for value in row:
                 if abs(value) > PLAUSIBLE_LENGTH_M:
-                    warnings.warn(f"task.targets.{name}[{k}] = {list(row)} m looks too large: positions are in metres", SpecWarning, stacklevel=2)
+                    warnings.warn(f"{prefix}.targets.{name}[{k}] = {list(row)} m looks too large: positions are in metres", SpecWarning, stacklevel=2)
                     break
     if task.initial_pose_deg is not None and len(task.initial_pose_deg) != len(spec.links):
-        raise SpecError("task.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
-    _check_legged(spec, ee_names)
+        raise SpecError(f"{prefix}.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
+    _check_legged(spec, task, prefix, ee_names)
 
 
-def _check_legged(spec: Spec, ee_names: list[str]) -> None:
-    base, task = spec.base, spec.task
+def _check_legged(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) -> None:
+    base = spec.base
     if base.type == "floating":
         for field in ("length", "width", "height", "mass"):
             value = getattr(base, field)
             if value is None or value <= 0:
                 raise SpecError(f"base.{field}", "a floating base needs a positive value", "give the body's size in m and mass in kg")
+        if (base.com is None) != (base.inertia is None):
+            raise SpecError("base.com" if base.com is None else "base.inertia", "is missing", "explicit base inertia needs com and inertia together")
+        if base.inertia is not None:
+            _check_physical_inertia(base.inertia, "base.inertia")
         if not 0 < base.pitch_limit_deg < 90:
             raise SpecError("base.pitch_limit_deg", f"{base.pitch_limit_deg} is not in (0, 90)", "use e.g. 80")
         if task.gait is None and task.plan_file is None and task.base_position is None:
-            raise SpecError("task.base_position", "a floating base needs a planned base trajectory", "give base_position (and base_rpy_deg), a gait or a plan_file")
+            raise SpecError(f"{prefix}.base_position", "a floating base needs a planned base trajectory", "give base_position (and base_rpy_deg), a gait or a plan_file")
     elif task.base_position is not None or task.base_rpy_deg is not None:
-        raise SpecError("task.base_position", "is only for a floating base", "remove it or set base.type: floating")
+        raise SpecError(f"{prefix}.base_position", "is only for a floating base", "remove it or set base.type: floating")
     for field in ("base_position", "base_rpy_deg"):
         rows = getattr(task, field)
         if rows is not None and len(rows) != task.frames:
-            raise SpecError(f"task.{field}", f"has {len(rows)} rows for {task.frames} frames", "give one row per frame")
+            raise SpecError(f"{prefix}.{field}", f"has {len(rows)} rows for {task.frames} frames", "give one row per frame")
     for name, schedule in task.contacts.items():
         if name not in ee_names:
-            raise SpecError(f"task.contacts.{name}", "names an unknown end effector", f"use one of {ee_names}")
+            raise SpecError(f"{prefix}.contacts.{name}", "names an unknown end effector", f"use one of {ee_names}")
         if len(schedule) != task.frames or any(v not in (0, 1) for v in schedule):
-            raise SpecError(f"task.contacts.{name}", f"needs {task.frames} entries of 0 (swing) or 1 (stance)", "give one per frame")
+            raise SpecError(f"{prefix}.contacts.{name}", f"needs {task.frames} entries of 0 (swing) or 1 (stance)", "give one per frame")
     if task.friction_coefficient <= 0:
-        raise SpecError("task.friction_coefficient", f"must be positive (got {task.friction_coefficient})", "use e.g. 0.8")
+        raise SpecError(f"{prefix}.friction_coefficient", f"must be positive (got {task.friction_coefficient})", "use e.g. 0.8")
     if task.plan_scale is not None and any(lo > hi or lo <= 0 for lo, hi in zip(task.plan_scale.lower, task.plan_scale.upper)):
-        raise SpecError("task.plan_scale", "needs 0 < lower <= upper for each axis", "fix the bounds")
-    if task.gait is not None and not task.gait.footholds:
+        raise SpecError(f"{prefix}.plan_scale", "needs 0 < lower <= upper for each axis", "fix the bounds")
+    if isinstance(task.gait, RollGaitSpec):
+        _check_roll_gait(task, prefix, ee_names)
+    elif task.gait is not None and not task.gait.footholds:
         gait = task.gait
         if gait.feet is None or len(gait.feet) != 4 or gait.body_length is None or gait.stance_width is None:
-            raise SpecError("task.gait.footholds", "is missing", "give footholds, or feet [front-left, front-right, hind-left, hind-right] with body_length and stance_width")
+            raise SpecError(f"{prefix}.gait.footholds", "is missing", "give footholds, or feet [front-left, front-right, hind-left, hind-right] with body_length and stance_width")
         half_length, half_width = gait.body_length / 2, gait.stance_width / 2
         signs = [(1, 1), (1, -1), (-1, 1), (-1, -1)]
         gait.footholds = {foot: (sx * half_length, sy * half_width) for foot, (sx, sy) in zip(gait.feet, signs)}
-    if task.gait is not None:
+    if isinstance(task.gait, GaitSpec):
+        if task.gait.com_margin is not None and task.gait.com_margin < 0:
+            raise SpecError(f"{prefix}.gait.com_margin", f"must be at least 0 (got {task.gait.com_margin})", "give a distance in m, e.g. 0.015")
         if task.gait.step_length < 0 or task.gait.swing_height <= 0 or task.gait.base_height <= 0:
-            raise SpecError("task.gait", "needs step_length >= 0, swing_height > 0 and base_height > 0", "fix the gait (m)")
+            raise SpecError(f"{prefix}.gait", "needs step_length >= 0, swing_height > 0 and base_height > 0", "fix the gait (m)")
         for name in task.gait.footholds:
             if name not in ee_names:
-                raise SpecError(f"task.gait.footholds.{name}", "names an unknown end effector", f"use one of {ee_names}")
+                raise SpecError(f"{prefix}.gait.footholds.{name}", "names an unknown end effector", f"use one of {ee_names}")
         if task.gait.order is not None and sorted(task.gait.order) != sorted(task.gait.footholds):
-            raise SpecError("task.gait.order", "must list every foot of footholds once", "fix the swing order")
+            raise SpecError(f"{prefix}.gait.order", "must list every foot of footholds once", "fix the swing order")
     if sum(x is not None for x in (task.gait, task.plan_file)) > 1:
-        raise SpecError("task.gait", "a task takes either a gait or a plan_file", "remove one")
+        raise SpecError(f"{prefix}.gait", "a task takes either a gait or a plan_file", "remove one")
+
+
+def inertia_matrix(entries) -> np.ndarray:
+    """The symmetric tensor of [ixx, iyy, izz, ixy, ixz, iyz] (URDF's entries, not products of inertia)."""
+    ixx, iyy, izz, ixy, ixz, iyz = entries
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+
+def _check_physical_inertia(entries, where: str) -> None:
+    moments = np.linalg.eigvalsh(inertia_matrix(entries))
+    scale = max(abs(moments).max(), 1e-300)
+    if moments[0] < -1e-12 * scale or moments[0] + moments[1] < moments[2] * (1 - 1e-9):
+        raise SpecError(where, f"is not a rigid body's inertia (principal moments {moments.round(12).tolist()})", "give [ixx, iyy, izz, ixy, ixz, iyz] about the com: positive, each principal moment at most the sum of the other two")
+
+
+def _check_roll_gait(task: TaskSpec, prefix: str, ee_names: list[str]) -> None:
+    gait, where = task.gait, f"{prefix}.gait"
+    if len(gait.feet) != 4:
+        raise SpecError(f"{where}.feet", f"names {len(gait.feet)} feet, but a rolling tetrahedron has four vertices", "list four feet: [edge foot at +x, edge foot at -x, back foot, top foot]")
+    for name in gait.feet:
+        if name not in ee_names:
+            raise SpecError(f"{where}.feet", f"names an unknown end effector '{name}'", f"use four of {ee_names}")
+    if len(set(gait.feet)) != 4:
+        raise SpecError(f"{where}.feet", "names a foot twice", "list four different feet")
+    for field in ("edge_length", "base_height"):
+        if getattr(gait, field) <= 0:
+            raise SpecError(f"{where}.{field}", f"must be positive (got {getattr(gait, field)})", "give a length in m")
+    if not 0 <= gait.four_foot_support < 1:
+        raise SpecError(f"{where}.four_foot_support", f"{gait.four_foot_support} is not in [0, 1)", "give the share of the cycle with four feet down, e.g. 0.43")
+    if gait.com_margin < 0:
+        raise SpecError(f"{where}.com_margin", f"must be at least 0 (got {gait.com_margin})", "give a distance in m, e.g. 0.015")
+    # The top foot swings strictly inside [0, landing]: it needs a frame there (and the back foot one at the end).
+    landing = (1 - gait.four_foot_support) / 2
+    if landing * (task.frames - 1) <= 1 + 1e-9:
+        needed = int(np.floor(1 / landing + 1e-9)) + 2
+        raise SpecError(f"{prefix}.frames", f"{task.frames} frames leave the top foot no frame in the air before it lands", f"use at least {needed} frames or a smaller four_foot_support")
+
+
+def _check_link_inertia(spec: Spec, link: LinkSpec, where: str) -> None:
+    """Exactly one of density (a box) or explicit mass, com and inertia; a physical tensor."""
+    explicit = {field: getattr(link, field) for field in ("mass", "com", "inertia")}
+    if link.density is not None:
+        given = [field for field, value in explicit.items() if value is not None]
+        if given:
+            raise SpecError(f"{where}.{given[0]}", "is given together with density", "give either density (a box) or mass, com and inertia")
+        if link.density <= 0:
+            raise SpecError(f"{where}.density", f"must be positive (got {link.density})", "give a positive SI value")
+        if link.density > PLAUSIBLE_DENSITY:
+            warnings.warn(f"{where}.density = {link.density} kg/m^3 is implausibly high: density is in kg/m^3", SpecWarning, stacklevel=3)
+        if link.inertia_scaling != "kept" or link.inertia_length is not None:
+            raise SpecError(f"{where}.inertia_scaling", "is only for explicit mass, com and inertia", "remove it (a box from density always follows its length)")
+        return
+    missing = [field for field, value in explicit.items() if value is None]
+    if len(missing) == 3:
+        raise SpecError(f"{where}.density", "is missing", "give density (a box), or mass, com and inertia")
+    if missing:
+        raise SpecError(f"{where}.{missing[0]}", "is missing", "explicit inertia needs mass, com and inertia together")
+    if link.mass <= 0:
+        raise SpecError(f"{where}.mass", f"must be positive (got {link.mass})", "give the link's mass in kg")
+    if link.mass > PLAUSIBLE_MASS_KG:
+        warnings.warn(f"{where}.mass = {link.mass} kg looks too large: masses are in kg", SpecWarning, stacklevel=3)
+    _check_physical_inertia(link.inertia, f"{where}.inertia")
+    if link.inertia_length is None and link.inertia_scaling == "box":
+        link.inertia_length = _value(spec, link.length)  # recorded, so a spec written later keeps it
+    elif link.inertia_length is not None and link.inertia_length <= 0:
+        raise SpecError(f"{where}.inertia_length", f"must be positive (got {link.inertia_length})", "give the length (m) the inertia was measured at")
 
 
 def _check_fourbar(spec: Spec, act: FourBarActuatorSpec, where: str, joint_names, scalar, point) -> None:

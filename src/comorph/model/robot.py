@@ -15,8 +15,8 @@ import numpy as np
 
 from comorph.errors import SpecError
 from comorph.model.fourbar import crank_tip, plane_basis, servo_angle
-from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis
-from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, Spec
+from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis, rpy_rotation
+from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, Spec, inertia_matrix
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,10 @@ class Robot:
         self.gravity = np.array(spec.gravity, dtype=float)
         self.parent = [-1 if l.parent == spec.base.name else self.link_names.index(l.parent) for l in spec.links]
         self.joint_axis = [np.array(l.joint.axis) / np.linalg.norm(l.joint.axis) for l in spec.links]
+        # Fixed rotation of each joint frame in its parent frame (URDF origin rpy): the axis above is
+        # in the rotated frame, so in the parent frame it is R_origin @ axis.
+        self.joint_origin_rotation = [rpy_rotation(link.joint.rpy_deg) for link in spec.links]
+        self.joint_axis_in_parent = [R @ a for R, a in zip(self.joint_origin_rotation, self.joint_axis)]
         self.coordinate_names = (BASE_COORDINATES if self.floating else []) + self.joint_names
         # Bounds of every coordinate of q (base first); joint_index(i) is link i's position in q.
         pitch = np.deg2rad(spec.base.pitch_limit_deg)
@@ -87,6 +91,13 @@ class Robot:
 
     def joint_coordinate(self, link_index: int) -> ca.SX:
         return self.q[self.n_base + link_index]
+
+    def joint_rotation(self, link_index: int) -> ca.SX:
+        """R_PL of link i in its parent's frame: the joint's fixed origin rotation, then its turn."""
+        turn = rotation_about_axis(self.joint_axis[link_index], self.joint_coordinate(link_index))
+        if not any(self.spec.links[link_index].joint.rpy_deg):
+            return turn  # no fixed rotation: keep the expression graph as small as before
+        return ca.DM(self.joint_origin_rotation[link_index]) @ turn
 
     @cached_property
     def base_pose(self) -> tuple[ca.SX, ca.SX]:
@@ -114,7 +125,10 @@ class Robot:
     def base_mass_properties(self) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(mass, first moment, inertia about the base origin) of a floating base body with payloads."""
         base = self.spec.base
-        bodies = [(ca.SX(base.mass), ca.SX.zeros(3), box_inertia_about_com(ca.SX(base.mass), base.length, base.width, base.height))]
+        if base.inertia is None:
+            bodies = [(ca.SX(base.mass), ca.SX.zeros(3), box_inertia_about_com(ca.SX(base.mass), base.length, base.width, base.height))]
+        else:
+            bodies = [(ca.SX(base.mass), ca.SX(ca.DM(base.com)), ca.SX(ca.DM(inertia_matrix(base.inertia))))]
         for payload in self.spec.payloads:
             if payload.link == base.name:
                 bodies.append((ca.SX(payload.mass), self.local_point(base.name, payload.anchor, payload.offset), ca.SX.zeros(3, 3)))
@@ -144,7 +158,7 @@ class Robot:
         poses = []
         for i, link in enumerate(self.spec.links):
             origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
-            rotation = rotation_about_axis(self.joint_axis[i], self.joint_coordinate(i))
+            rotation = self.joint_rotation(i)
             if self.parent[i] < 0:
                 R_WP, p_WP = self.base_pose
             else:
@@ -168,15 +182,31 @@ class Robot:
         """(mass, first moment h = m c, inertia about the link origin) per link, payloads included."""
         props = []
         for link in self.spec.links:
-            length = self.link_length(link.name)
-            mass = link.density * length * link.width * link.height
-            bodies = [(mass, ca.vertcat(length / 2, 0, 0), box_inertia_about_com(mass, length, link.width, link.height))]
+            bodies = [self._link_body(link)]
             for payload in self.spec.payloads:
                 if payload.link == link.name:
                     com = self.local_point(link.name, payload.anchor, payload.offset)
                     bodies.append((ca.SX(payload.mass), com, ca.SX.zeros(3, 3)))
             props.append(inertia_about_origin(bodies))
         return props
+
+    def _link_body(self, link) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(mass, com, inertia about the com) of a link's own body: a box from its density, or
+        the explicit values, kept or stretched along x with the length (see LinkSpec)."""
+        length = self.link_length(link.name)
+        if link.density is not None:
+            mass = link.density * length * link.width * link.height
+            return mass, ca.vertcat(length / 2, 0, 0), box_inertia_about_com(mass, length, link.width, link.height)
+        inertia = inertia_matrix(link.inertia)
+        if link.inertia_scaling == "kept":
+            return ca.SX(link.mass), ca.SX(ca.DM(link.com)), ca.SX(ca.DM(inertia))
+        # Stretch the matter along x by s about the joint: x -> s x with the mass per length kept.
+        # The second moments S = sum m r r^T about the com (I = tr(S) 1 - S) become s D S D.
+        s = length / link.inertia_length
+        stretch = ca.diag(ca.vertcat(s, 1, 1))
+        second = ca.DM(np.trace(inertia) / 2 * np.eye(3) - inertia)
+        second = s * (stretch @ second @ stretch)
+        return link.mass * s, stretch @ ca.DM(link.com), ca.trace(second) * ca.SX.eye(3) - second
 
     def _inverse_dynamics_expression(self) -> ca.SX:
         """Recursive Newton-Euler in link coordinates; gravity enters as a base acceleration.
@@ -191,7 +221,7 @@ class Robot:
             base_omega, base_alpha, base_acceleration = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX(-self.gravity)
         omega, domega, dv, R_PL, r_PL = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
         for i, link in enumerate(self.spec.links):
-            R_PL[i] = rotation_about_axis(self.joint_axis[i], self.joint_coordinate(i))
+            R_PL[i] = self.joint_rotation(i)
             r_PL[i] = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
             axis = ca.DM(self.joint_axis[i])
             qd, qdd = self.qd[self.n_base + i], self.qdd[self.n_base + i]
@@ -282,11 +312,13 @@ class Robot:
             link = self.spec.links[j]
             servo = self.local_point(spec.servo.link, spec.servo.anchor, spec.servo.offset)
             origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
-            rotation = rotation_about_axis(self.joint_axis[j], self.joint_coordinate(j))
+            rotation = self.joint_rotation(j)
             rocker = origin + rotation @ self.local_point(link.name, spec.rocker.anchor, spec.rocker.offset)
             crank, coupler = self.scalar(spec.crank_length), self.scalar(spec.coupler_length)
-            angle, cosine = servo_angle(servo, rocker, crank, coupler, self.joint_axis[j], spec.branch)
-            tip = crank_tip(servo, angle, crank, self.joint_axis[j])
+            # The loop lies in the plane normal to the joint axis, seen from the parent link.
+            axis = self.joint_axis_in_parent[j]
+            angle, cosine = servo_angle(servo, rocker, crank, coupler, axis, spec.branch)
+            tip = crank_tip(servo, angle, crank, axis)
             loops.append({"angle": angle, "cosine": cosine, "servo": servo, "rocker": rocker, "tip": tip, "crank": crank, "coupler": coupler, "joint": j})
         return loops
 
@@ -308,7 +340,7 @@ class Robot:
         """In-plane |C - P| - coupler length of every four-bar (paper eq. 10): zero when closed."""
         residuals = []
         for loop in self._fourbar_loops:
-            u, v = plane_basis(self.joint_axis[loop["joint"]])
+            u, v = plane_basis(self.joint_axis_in_parent[loop["joint"]])
             gap = loop["tip"] - loop["rocker"]
             residuals.append(ca.sqrt(ca.dot(ca.DM(u), gap) ** 2 + ca.dot(ca.DM(v), gap) ** 2) - loop["coupler"])
         expr = ca.vertcat(*residuals) if residuals else ca.SX(0, 1)
@@ -384,6 +416,18 @@ class Robot:
         if self.floating:
             links += float(ca.Function("m", [self.p], [self.base_mass_properties[0]])(design))
         return links
+
+    @cached_property
+    def centre_of_mass(self) -> ca.Function:
+        """World position of the robot's centre of mass, of (q, p): every link with its payloads, and a
+        floating base's body with its payloads (a fixed base does not move, so it is left out)."""
+        mass, first_moment = ca.SX(0), ca.SX.zeros(3)
+        bodies = [(self.base_pose, self.base_mass_properties)] if self.floating else []
+        bodies += list(zip(self._link_poses, self.link_mass_properties))
+        for (R_WL, p_WL), (m, h, _) in bodies:
+            mass += m
+            first_moment += m * p_WL + R_WL @ h
+        return ca.Function("centre_of_mass", [self.q, self.p], [first_moment / mass], ["q", "p"], ["p_WC"])
 
 
 BASE_COORDINATES = ["base_x", "base_y", "base_z", "base_yaw", "base_pitch", "base_roll"]

@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 
 from comorph.errors import TaskError
+from comorph.model.actuator_limits import actuator_limits
 from comorph.model.robot import Robot
 from comorph.plan.motion_plan import MotionPlan
 
@@ -41,22 +42,8 @@ def check_fixed_rows(robot: Robot, plan: MotionPlan, design: np.ndarray) -> None
             raise TaskError(f"task.targets.{name}: the robot cannot move this point along {axis}; set every {axis} to {value:.6g}")
 
 
-def actuator_limits(robot: Robot, q: ca.SX, p: ca.SX) -> tuple[ca.SX, np.ndarray, np.ndarray]:
-    """Actuator-side limits as (expression, lower, upper): linear strokes, four-bar servo ranges
-    and four-bar toggle margins, in that order."""
-    linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
-    fourbars = [robot.actuators[k] for k in robot.fourbar_indices]
-    expression = ca.vertcat(robot.actuator_lengths(q, p), robot.servo_angles(q, p), ca.Function("c", [robot.q, robot.p], [robot.toggle_cosine_expression])(q, p))
-    lower = [a.length_lower for a in linear] + [a.servo_lower for a in fourbars] + [-a.toggle_cosine for a in fourbars]
-    upper = [a.length_upper for a in linear] + [a.servo_upper for a in fourbars] + [a.toggle_cosine for a in fourbars]
-    return expression, np.array(lower, dtype=float), np.array(upper, dtype=float)
-
-
-def _worst_limit(robot: Robot, q: np.ndarray, values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
+def _worst_limit(robot: Robot, q: np.ndarray, values: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> str:
     """The limit an IK pose that reaches its target violates most, in words."""
-    names = [f"{robot.actuator_names[k]} length" for k in robot.linear_actuator_indices]
-    names += [f"{robot.actuator_names[k]} servo angle" for k in robot.fourbar_indices]
-    names += [f"{robot.actuator_names[k]} toggle margin" for k in robot.fourbar_indices]
     candidates = [(robot.joint_lower[j] - q[j], f"{robot.coordinate_names[j]} lower limit") for j in range(robot.nq)]
     candidates += [(q[j] - robot.joint_upper[j], f"{robot.coordinate_names[j]} upper limit") for j in range(robot.nq)]
     candidates += [(lower[k] - values[k], f"{names[k]} lower limit") for k in range(len(names))]
@@ -66,14 +53,18 @@ def _worst_limit(robot: Robot, q: np.ndarray, values: np.ndarray, lower: np.ndar
 
 
 def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np.ndarray:
-    """Joint positions (frames, nq) reaching every target, each frame closest to the previous one."""
+    """Joint positions (frames, nq) reaching every target, each frame closest to the previous one
+    (or to the plan's joint path, when its generator made one)."""
     q = ca.SX.sym("q", robot.nq)
     target = ca.SX.sym("target", 3 * len(robot.end_effector_names))
     reference = ca.SX.sym("reference", robot.nq)
     p = ca.SX.sym("p", robot.np)
     rows = robot.movable_end_effector_rows
     tracking = (robot.end_effector_positions(q, p) - target)[rows.tolist()]
-    limits, limit_lower, limit_upper = actuator_limits(robot, q, p)
+    listed = actuator_limits(robot)  # the same limits the problem bounds at every frame
+    limits = ca.Function("actuator_limits", [robot.q, robot.p], [ca.vertcat(*[l.expression for l in listed])])(q, p)
+    limit_lower, limit_upper = np.concatenate([l.lower for l in listed]), np.concatenate([l.upper for l in listed])
+    limit_names = [f"{name} {l.quantity}" for l in listed for name in l.element_names]
     nlp = {"x": q, "p": ca.vertcat(target, reference, p), "f": ca.sumsqr(q - reference), "g": ca.vertcat(tracking, limits)}
     # show_eval_warnings off: a linkage that cannot close at a trial pose gives NaN there, which
     # IPOPT handles by backtracking; the warning would only clutter the one-line error output.
@@ -92,7 +83,7 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
         lower, upper = robot.joint_lower + LIMIT_MARGIN, robot.joint_upper - LIMIT_MARGIN
         if robot.floating:  # the planned base pose, exactly (an optimised base starts there too)
             lower[:6] = upper[:6] = base[i]
-        seed = np.concatenate([base[i], previous[robot.n_base :]])
+        seed = np.concatenate([base[i], previous[robot.n_base :] if plan.joint_path is None else plan.joint_path[i]])
         if plan.cyclic and i == plan.frames - 1:
             seed[robot.n_base :] = solution[0, robot.n_base :]  # the last frame repeats the first
         result = solver(x0=seed, p=np.concatenate([targets[i], seed, design]), lbx=lower, ubx=upper, lbg=lower_g, ubg=upper_g)
@@ -102,7 +93,7 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
         inside = np.all(q_i >= robot.joint_lower) and np.all(q_i <= robot.joint_upper)
         inside = inside and np.all(np.isfinite(values)) and np.all(values >= limit_lower - 1e-9) and np.all(values <= limit_upper + 1e-9)
         if not inside or error > 1e-8:
-            blocking = "" if error > 1e-8 else f"; {_worst_limit(robot, q_i, values, limit_lower, limit_upper)} blocks it"
+            blocking = "" if error > 1e-8 else f"; {_worst_limit(robot, q_i, values, limit_lower, limit_upper, limit_names)} blocks it"
             raise TaskError(
                 f"task.targets: frame {i} is unreachable within the joint, stroke and linkage limits "
                 f"(closest miss {error:.3g} m{blocking}); move the target closer or change the design"

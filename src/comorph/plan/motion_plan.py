@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comorph.spec import Spec
+from comorph.spec import RollGaitSpec, Spec
 
 
 @dataclass(frozen=True)
@@ -24,6 +24,9 @@ class MotionPlan:
     cyclic: bool = False
     plan_scale_lower: np.ndarray | None = None  # (3,) bounds of kappa; None: no plan scale variable
     plan_scale_upper: np.ndarray | None = None
+    # (frames, joints) rad: a path found by the plan's generator (a balanced gait); the IK starts
+    # every frame from it instead of from the previous frame, and so reproduces it.
+    joint_path: np.ndarray | None = None
 
     @property
     def times(self) -> np.ndarray:
@@ -44,10 +47,15 @@ class MotionPlan:
         return np.column_stack([self.contacts[name] for name in self.contact_names])
 
 
-def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None) -> MotionPlan:
+def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None, robot=None) -> MotionPlan:
+    """The spec's task as a plan. A balanced gait (com_margin, or a roll) needs the robot's mass
+    properties: pass the built robot, or it is built from the spec."""
     from comorph.plan.gaits import gait_plan
     from comorph.plan.plan_file import read_plan_file
+    from comorph.plan.rolling import MIRROR, roll_plan
 
+    if spec.task is None:
+        raise ValueError("plan_from_spec needs a single-task spec: use spec.single_task(name) for each of spec.tasks")
     task = spec.task
     dt = task.duration / (task.frames - 1)
     seed = None if task.initial_pose_deg is None else np.deg2rad(task.initial_pose_deg)
@@ -59,7 +67,7 @@ def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None) -> Moti
         rpy = np.zeros((task.frames, 3)) if task.base_rpy_deg is None else np.deg2rad(task.base_rpy_deg)
         base_orientation = rpy[:, ::-1].copy()  # stored as yaw, pitch, roll: the order of q
     if task.gait is not None:
-        generated = gait_plan(task.gait, task.frames)
+        generated = roll_plan(task.gait, task.frames) if isinstance(task.gait, RollGaitSpec) else gait_plan(task.gait, task.frames)
         targets.update(generated.targets)
         contacts.update(generated.contacts)
         base_position, base_orientation = generated.base_position, generated.base_orientation
@@ -70,7 +78,7 @@ def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None) -> Moti
         contacts.update(generated.contacts)
         base_position, base_orientation = generated.base_position, generated.base_orientation
     scale = task.plan_scale
-    return MotionPlan(
+    plan = MotionPlan(
         frames=task.frames,
         dt=dt,
         targets=targets,
@@ -83,6 +91,15 @@ def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None) -> Moti
         plan_scale_lower=None if scale is None else np.asarray(scale.lower, dtype=float),
         plan_scale_upper=None if scale is None else np.asarray(scale.upper, dtype=float),
     )
+    if task.gait is None or task.gait.com_margin is None:
+        return plan
+    from comorph.model.robot import build_robot
+    from comorph.plan.balance import balance_plan
+
+    robot = robot or build_robot(spec)
+    # The roll ends mirrored in the plane through its edge; a cyclic gait ends where it started.
+    tie = MIRROR if isinstance(task.gait, RollGaitSpec) else (np.eye(2) if task.cyclic else None)
+    return balance_plan(robot, plan, robot.design_values, task.gait.com_margin, tie)
 
 
 def finite_difference_operators(frames: int, dt: float, cyclic: bool = False) -> tuple[np.ndarray, np.ndarray]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from comorph.model.actuator_limits import ActuatorLimit
 from comorph.model.robot import Robot
 from comorph.plan.motion_plan import MotionPlan
 from comorph.problem.layout import VariableLayout
@@ -24,6 +25,9 @@ class _Bounds(ConstraintSet):
         self.rows = len(self.lower_index) + len(self.upper_index)
         self.pattern = (np.arange(self.rows), np.concatenate([self.lower_index, self.upper_index]))
         self._entries = np.concatenate([np.ones(len(self.lower_index)), -np.ones(len(self.upper_index))])
+        # lower == upper pins the variable (a plan scale held at 1 along z): no step can move it inward.
+        pinned = (has_lower & has_upper) & (lower == upper)
+        self.fixed_rows = np.concatenate([pinned[has_lower], pinned[has_upper]])
 
     def calc(self, x: np.ndarray) -> np.ndarray:
         return np.concatenate([x[self.lower_index] - self.lower, self.upper - x[self.upper_index]])
@@ -62,7 +66,7 @@ class PerFrameBounds(ConstraintSet):
         k = expression.numel()
         self.rows = 2 * plan.frames * k
         q, p = robot.q, robot.p
-        self._value = ca.Function(f"{name}_value", [q, p], [expression]).map(plan.frames)
+        self.value_function = ca.Function(f"{name}_value", [q, p], [expression]).map(plan.frames)
         jacobians = [ca.densify(ca.jacobian(expression, q)), ca.densify(ca.jacobian(expression, p))]
         self._diff = ca.Function(f"{name}_diff", [q, p], [expression, *jacobians]).map(plan.frames)
         # Rows per frame: k lower-bound rows then k upper-bound rows.
@@ -73,7 +77,7 @@ class PerFrameBounds(ConstraintSet):
 
     def values(self, x: np.ndarray) -> np.ndarray:
         """(frames, k) values of the bounded expression."""
-        return self._value(self.layout.q(x).T, self.layout.design(x)).full().T
+        return self.value_function(self.layout.q(x).T, self.layout.design(x)).full().T
 
     def _margins(self, values: np.ndarray) -> np.ndarray:
         return np.hstack([values - self.lower, self.upper - values]).ravel()
@@ -90,38 +94,12 @@ class PerFrameBounds(ConstraintSet):
         return self._margins(values), np.concatenate([signed_q.ravel(), signed_p.ravel()])
 
 
-class ActuatorStroke(PerFrameBounds):
-    """Every linear actuator's length within [body, body + stroke] at every frame (paper eq. 12)."""
+class ActuatorLimitBounds(PerFrameBounds):
+    """One actuator-side limit of the robot (model/actuator_limits.py) at every frame: linear
+    strokes within [body, body + stroke] (paper eq. 12), four-bar servo ranges, toggle margins."""
 
-    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
-        linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
-        lower, upper = [a.length_lower for a in linear], [a.length_upper for a in linear]
-        names = [robot.actuator_names[k] for k in robot.linear_actuator_indices]
-        super().__init__("actuator_stroke", robot, plan, layout, robot.actuator_length_expression, lower, upper, names, "length")
-
-    def lengths(self, x: np.ndarray) -> np.ndarray:
-        """(frames, k) linear-actuator lengths."""
-        return self.values(x)
-
-
-class ServoRange(PerFrameBounds):
-    """Every four-bar servo's angle within its range at every frame."""
-
-    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
-        fourbars = [robot.actuators[k] for k in robot.fourbar_indices]
-        lower, upper = [a.servo_lower for a in fourbars], [a.servo_upper for a in fourbars]
-        names = [robot.actuator_names[k] for k in robot.fourbar_indices]
-        super().__init__("servo_range", robot, plan, layout, robot.servo_angle_expression, lower, upper, names, "servo angle")
-
-
-class FourBarToggleMargin(PerFrameBounds):
-    """|cos(alpha)| <= cos(margin) for every four-bar and frame: the loop closes, stays on its
-    assembly branch and away from the toggle where h is unbounded."""
-
-    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout):
-        limits = np.array([robot.actuators[k].toggle_cosine for k in robot.fourbar_indices])
-        names = [robot.actuator_names[k] for k in robot.fourbar_indices]
-        super().__init__("fourbar_toggle_margin", robot, plan, layout, robot.toggle_cosine_expression, -limits, limits, names, "linkage (toggle margin)")
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, limit: ActuatorLimit):
+        super().__init__(limit.set_name, robot, plan, layout, limit.expression, limit.lower, limit.upper, limit.element_names, limit.quantity)
 
 
 class FrictionPyramid(ConstraintSet):

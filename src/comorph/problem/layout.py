@@ -1,4 +1,9 @@
-"""The variable layout x = [design, q_1..q_N, tau_1..tau_N, f (stance contacts), kappa] as named blocks."""
+"""The variable layout x = [design, q_1..q_N, tau_1..tau_N, f (stance contacts), kappa] as named blocks.
+
+In a multi-task problem x = [design, motion of task 1, motion of task 2, ...]: each task's layout
+places its motion block at `motion_start` inside an x of `total_size`, so every index it returns
+is an index into the shared x and the design block is the same for all tasks.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +12,39 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class BlockAccess:
+    """Reading the design, joint-position and force blocks of x through a layout's index arrays."""
+
+    n_design: int
+
+    def design(self, x: np.ndarray) -> np.ndarray:
+        return x[: self.n_design]
+
+    def q(self, x: np.ndarray) -> np.ndarray:
+        return x[self.q_index]
+
+    def tau(self, x: np.ndarray) -> np.ndarray:
+        return x[self.tau_index]
+
+
 @dataclass(frozen=True)
-class VariableLayout:
+class VariableLayout(BlockAccess):
     n_design: int
     frames: int
     nq: int
     na: int
     stance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))  # (frames, n_contacts)
-    plan_scale: bool = False  # three plan-scale variables kappa at the end of x
+    plan_scale: bool = False  # three plan-scale variables kappa at the end of the motion block
+    motion_start: int | None = None  # where this motion block starts in x (default: after the design)
+    total_size: int | None = None  # the size of the whole x (default: design plus this motion block)
+
+    @property
+    def _start(self) -> int:
+        return self.n_design if self.motion_start is None else self.motion_start
+
+    @property
+    def motion_size(self) -> int:
+        return self.frames * (self.nq + self.na) + self.n_contact_forces + (3 if self.plan_scale else 0)
 
     @property
     def n_contacts(self) -> int:
@@ -31,43 +61,39 @@ class VariableLayout:
     @property
     def q_index(self) -> np.ndarray:
         """(frames, nq) positions of every joint position in x."""
-        return self.n_design + np.arange(self.frames * self.nq).reshape(self.frames, self.nq)
+        return self._start + np.arange(self.frames * self.nq).reshape(self.frames, self.nq)
 
     @property
     def tau_index(self) -> np.ndarray:
         """(frames, na) positions of every actuator force in x."""
-        start = self.n_design + self.frames * self.nq
+        start = self._start + self.frames * self.nq
         return start + np.arange(self.frames * self.na).reshape(self.frames, self.na)
 
     @property
     def contact_force_index(self) -> np.ndarray:
         """(frames, n_contacts, 3) positions of contact forces in x; -1 where the foot is in swing."""
         index = -np.ones((self.frames, self.n_contacts, 3), dtype=int)
-        start = self.n_design + self.frames * (self.nq + self.na)
+        start = self._start + self.frames * (self.nq + self.na)
         index[self.stance] = start + np.arange(self.n_contact_forces).reshape(-1, 3)
         return index
 
     @property
     def plan_scale_index(self) -> np.ndarray:
-        start = self.n_design + self.frames * (self.nq + self.na) + self.n_contact_forces
+        start = self._start + self.frames * (self.nq + self.na) + self.n_contact_forces
         return np.arange(start, start + 3) if self.plan_scale else np.zeros(0, dtype=int)
 
     @property
+    def contact_force_columns(self) -> np.ndarray:
+        """Positions of all contact-force variables in x, flat."""
+        return self.contact_force_index[self.stance].ravel()
+
+    @property
     def motion_index(self) -> np.ndarray:
-        return np.arange(self.n_design, self.size)
+        return np.arange(self._start, self._start + self.motion_size)
 
     @property
     def size(self) -> int:
-        return self.n_design + self.frames * (self.nq + self.na) + self.n_contact_forces + (3 if self.plan_scale else 0)
-
-    def design(self, x: np.ndarray) -> np.ndarray:
-        return x[: self.n_design]
-
-    def q(self, x: np.ndarray) -> np.ndarray:
-        return x[self.q_index]
-
-    def tau(self, x: np.ndarray) -> np.ndarray:
-        return x[self.tau_index]
+        return self.n_design + self.motion_size if self.total_size is None else self.total_size
 
     def contact_forces(self, x: np.ndarray) -> np.ndarray:
         """(frames, n_contacts, 3) contact forces in world, zero in swing."""
@@ -78,9 +104,13 @@ class VariableLayout:
         return x[self.plan_scale_index] if self.plan_scale else np.ones(3)
 
     def pack(self, design: np.ndarray, q: np.ndarray, tau: np.ndarray, contact_forces: np.ndarray | None = None, kappa: np.ndarray | None = None) -> np.ndarray:
-        parts = [np.asarray(design, float).ravel(), np.asarray(q, float).ravel(), np.asarray(tau, float).ravel()]
-        forces = np.zeros((self.frames, self.n_contacts, 3)) if contact_forces is None else np.asarray(contact_forces, float)
-        parts.append(forces[self.stance].ravel())
+        """An x with these blocks (other tasks' motion blocks, if any, are zero)."""
+        x = np.zeros(self.size)
+        x[self.design_index] = np.asarray(design, float).ravel()
+        x[self.q_index] = np.asarray(q, float)
+        x[self.tau_index] = np.asarray(tau, float)
+        if contact_forces is not None:
+            x[self.contact_force_columns] = np.asarray(contact_forces, float)[self.stance].ravel()
         if self.plan_scale:
-            parts.append(np.ones(3) if kappa is None else np.asarray(kappa, float))
-        return np.concatenate(parts)
+            x[self.plan_scale_index] = np.ones(3) if kappa is None else np.asarray(kappa, float)
+        return x

@@ -11,7 +11,8 @@ from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
 from comorph.problem.forces import solve_forces
-from comorph.problem.inequalities import ActuatorStroke, DesignBounds, FourBarToggleMargin, FrictionPyramid, JointLimits, PlanScaleBounds, ServoRange
+from comorph.model.actuator_limits import actuator_limits
+from comorph.problem.inequalities import ActuatorLimitBounds, DesignBounds, FrictionPyramid, JointLimits, PlanScaleBounds
 from comorph.problem.layout import VariableLayout
 from comorph.problem.residuals import BaseTracking, CyclicMotion, EndEffectorTracking, EquationOfMotion
 from comorph.problem.sets import ConstraintSet
@@ -36,6 +37,12 @@ class StackedSets:
             start += s.rows
         return out
 
+    @property
+    def fixed_rows(self) -> np.ndarray:
+        """Rows (inequalities) that bound a variable whose lower and upper bounds coincide."""
+        parts = [np.zeros(s.rows, dtype=bool) if s.fixed_rows is None else s.fixed_rows for s in self.sets]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
+
     def calc(self, x: np.ndarray) -> np.ndarray:
         return np.concatenate([s.calc(x) for s in self.sets]) if self.sets else np.zeros(0)
 
@@ -54,38 +61,13 @@ class StackedSets:
         return np.concatenate(values), jacobian
 
 
-class CoDesignProblem:
-    """Design and motion of one robot performing one plan (paper section 4.2).
+class ProblemEvaluation:
+    """What solvers and reports read from a problem: errors, violations and peaks at a point x.
+    Needs `robot`, `layout` (with tau_index over every frame), `equalities` and `inequalities`."""
 
-    Immutable: solvers read it and return new points x; nothing here changes after set-up.
-    """
-
-    def __init__(self, robot: Robot, plan: MotionPlan):
-        self.robot = robot
-        self.plan = plan
-        _check_contacts(robot, plan)
-        self.layout = VariableLayout(robot.np, plan.frames, robot.nq, robot.na, plan.stance(), plan.has_plan_scale)
-        self.equation_of_motion = EquationOfMotion(robot, plan, self.layout)
-        self.tracking = EndEffectorTracking(robot, plan, self.layout)
-        self.stroke = ActuatorStroke(robot, plan, self.layout)
-        # Kinematic sets: residuals of q alone at each frame, which the retraction solves for q.
-        self.kinematic_sets = [self.tracking]
-        if robot.floating and not robot.spec.base.optimize_trajectory:
-            self.kinematic_sets.append(BaseTracking(robot, plan, self.layout))
-        equalities = [self.equation_of_motion, *self.kinematic_sets]
-        if plan.cyclic:
-            equalities.append(CyclicMotion(robot, plan, self.layout))
-        self.equalities = StackedSets(tuple(equalities), self.layout.size)
-        inequalities = [JointLimits(robot, self.layout), self.stroke, DesignBounds(robot, self.layout)]
-        if robot.fourbar_indices:
-            inequalities += [ServoRange(robot, plan, self.layout), FourBarToggleMargin(robot, plan, self.layout)]
-        if self.layout.n_contacts:
-            inequalities.append(FrictionPyramid(plan, self.layout))
-        if plan.has_plan_scale:
-            inequalities.append(PlanScaleBounds(plan, self.layout))
-        self.inequalities = StackedSets(tuple(inequalities), self.layout.size)
-
-    # ---- evaluation -------------------------------------------------------------------
+    robot: Robot
+    equalities: StackedSets
+    inequalities: StackedSets
 
     def constraint_error(self, x: np.ndarray) -> float:
         """E = sum of squared equality residuals (paper eq. 24, with w = |r|^2); inf if undefined
@@ -100,6 +82,9 @@ class CoDesignProblem:
             return float("inf")
         return float(max(0.0, -g.min(initial=0.0)))
 
+    def inequality_label(self, constraint_set: ConstraintSet, row: int) -> str:
+        return constraint_set.labels[row]
+
     def tightest_inequality(self, x: np.ndarray) -> str:
         """The inequality closest to (or furthest past) its bound, in words, for messages."""
         g = self.inequalities.calc(x)
@@ -109,12 +94,12 @@ class CoDesignProblem:
         margin = "undefined (the linkage cannot close)" if not np.isfinite(g[row]) else f"{g[row]:.3g}"
         for s in self.inequalities.sets:
             if row < s.rows:
-                return f"{s.labels[row]} (margin {margin})"
+                return f"{self.inequality_label(s, row)} (margin {margin})"
             row -= s.rows
         raise AssertionError("row outside the stacked inequality sets")
 
     def peak_actuator_force(self, x: np.ndarray) -> tuple[float, int, int]:
-        """(peak |tau|, frame, actuator) over the whole motion."""
+        """(peak |tau|, frame, actuator) over the whole motion (frames of all tasks, in order)."""
         tau = np.abs(self.layout.tau(x))
         frame, actuator = np.unravel_index(np.argmax(tau), tau.shape)
         return float(tau[frame, actuator]), int(frame), int(actuator)
@@ -131,20 +116,63 @@ class CoDesignProblem:
     def design_dict(self, x: np.ndarray) -> dict[str, float]:
         return {name: float(v) for name, v in zip(self.robot.parameter_names, self.layout.design(x))}
 
+
+class CoDesignProblem(ProblemEvaluation):
+    """Design and motion of one robot performing one plan (paper section 4.2).
+
+    Immutable: solvers read it and return new points x; nothing here changes after set-up.
+    `motion_start` and `total_size` place its motion block inside a larger x (multi-task).
+    """
+
+    def __init__(self, robot: Robot, plan: MotionPlan, motion_start: int | None = None, total_size: int | None = None):
+        self.robot = robot
+        self.plan = plan
+        _check_contacts(robot, plan)
+        self.layout = VariableLayout(robot.np, plan.frames, robot.nq, robot.na, plan.stance(), plan.has_plan_scale, motion_start, total_size)
+        self.equation_of_motion = EquationOfMotion(robot, plan, self.layout)
+        self.tracking = EndEffectorTracking(robot, plan, self.layout)
+        # Strokes first (always there, maybe empty; `stroke.values` gives the lengths), then four-bar limits.
+        self.stroke, *fourbar_limits = [ActuatorLimitBounds(robot, plan, self.layout, limit) for limit in actuator_limits(robot)]
+        # Kinematic sets: residuals of q alone at each frame, which the retraction solves for q.
+        self.kinematic_sets = [self.tracking]
+        if robot.floating and not robot.spec.base.optimize_trajectory:
+            self.kinematic_sets.append(BaseTracking(robot, plan, self.layout))
+        equalities = [self.equation_of_motion, *self.kinematic_sets]
+        if plan.cyclic:
+            equalities.append(CyclicMotion(robot, plan, self.layout))
+        self.equalities = StackedSets(tuple(equalities), self.layout.size)
+        inequalities = [JointLimits(robot, self.layout), self.stroke, DesignBounds(robot, self.layout), *fourbar_limits]
+        if self.layout.n_contacts:
+            inequalities.append(FrictionPyramid(plan, self.layout))
+        if plan.has_plan_scale:
+            inequalities.append(PlanScaleBounds(plan, self.layout))
+        self.inequalities = StackedSets(tuple(inequalities), self.layout.size)
+
+    @property
+    def task_problems(self) -> dict[str, CoDesignProblem]:
+        """The single-plan problems inside this one (retraction and forces work per plan)."""
+        return {"task": self}
+
     # ---- the starting point ---------------------------------------------------------------
 
-    def initial_guess(self) -> np.ndarray:
+    def initial_guess(self, x: np.ndarray | None = None) -> np.ndarray:
         """x0: the spec's design, joint positions by IK at every frame, forces from the equation of
-        motion (least squares; with contacts a small QP per frame inside the friction cones)."""
+        motion (least squares; with contacts a small QP per frame inside the friction cones).
+        Given x, only this plan's motion block of x is filled in."""
         design = self.robot.design_values
-        q = inverse_kinematics(self.robot, self.plan, design)
-        x = self.layout.pack(design, q, np.zeros((self.plan.frames, self.robot.na)))
+        x = np.zeros(self.layout.size) if x is None else x.copy()
+        x[self.layout.design_index] = design
+        x[self.layout.q_index] = inverse_kinematics(self.robot, self.plan, design)
+        x[self.layout.plan_scale_index] = 1.0
         return self.with_forces(x)
 
     def with_forces(self, x: np.ndarray) -> np.ndarray:
         """x with its actuator and contact forces re-solved from the equation of motion (paper eq. 28)."""
         tau, forces = solve_forces(self, x)
-        return self.layout.pack(self.layout.design(x), self.layout.q(x), tau, forces, self.layout.kappa(x))
+        x = x.copy()
+        x[self.layout.tau_index] = tau
+        x[self.layout.contact_force_columns] = forces[self.layout.stance].ravel()
+        return x
 
     def peak_contact_force(self, x: np.ndarray) -> float:
         forces = self.layout.contact_forces(x)

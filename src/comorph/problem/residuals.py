@@ -41,6 +41,8 @@ class EquationOfMotion(ConstraintSet):
         blocks = [ca.densify(ca.jacobian(residual, v)) for v in (q, qd, qdd, tau, forces, p)]
         self._value = ca.Function("eom", [q, qd, qdd, tau, forces, p], [residual]).map(plan.frames)
         self._diff = ca.Function("eom_diff", [q, qd, qdd, tau, forces, p], [residual, *blocks]).map(plan.frames)
+        # The forces enter affinely: the residual and these two blocks give it for any forces.
+        self._force_terms = ca.Function("eom_forces", [q, qd, qdd, tau, forces, p], [residual, blocks[3], blocks[4]]).map(plan.frames)
         # Frame i's own q is the first slot of its stencil: that slot also gets the dr/dq block.
         self._is_own_frame = np.zeros(self.stencil.shape)
         self._is_own_frame[:, 0] = 1.0
@@ -90,8 +92,8 @@ class EquationOfMotion(ConstraintSet):
     def linear_in_forces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(residual (frames, nv), dr/dtau (frames, nv, na), dr/df (frames, nv, 3 * contacts)):
         the residual is affine in the forces, so these give it exactly for any other forces."""
-        out = self._diff(*self._inputs(x))
-        return out[0].full().T, frame_blocks(out[4], self.frames), frame_blocks(out[5], self.frames)
+        out = self._force_terms(*self._inputs(x))
+        return out[0].full().T, frame_blocks(out[1], self.frames), frame_blocks(out[2], self.frames)
 
 
 class EndEffectorTracking(ConstraintSet):

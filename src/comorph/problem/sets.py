@@ -19,6 +19,7 @@ class ConstraintSet(ABC):
     rows: int
     pattern: tuple[np.ndarray, np.ndarray]
     labels: list[str] | None = None  # one readable name per row, for messages (inequalities)
+    fixed_rows: np.ndarray | None = None  # inequalities: rows bounding a variable whose bounds coincide
 
     @abstractmethod
     def calc(self, x: np.ndarray) -> np.ndarray:

@@ -1,11 +1,14 @@
 """The motion of one design as CSV, one row per frame, ready to replay on servos or actuators.
 
-Columns, each name ending in its unit: `time_s`; per joint `<joint>_q_rad`, `<joint>_qd_rad_per_s`,
-`<joint>_qdd_rad_per_s2` (velocities and accelerations by the same finite-difference stencils
-the equation of motion uses); per actuator `<name>_force_N` (linear) or `<name>_torque_N_m`
-(rotary), positive extending a linear actuator; per linear actuator `<name>_length_m`.
-The robot has a fixed base and no contacts, so there are no contact-force columns.
-Values are written with full precision (they read back as the same floats).
+Columns, each name ending in its unit: `time_s`; per coordinate `<name>_q_<unit>`,
+`<name>_qd_<unit>_per_s`, `<name>_qdd_<unit>_per_s2` (velocities and accelerations by the same
+finite-difference stencils the equation of motion uses), where a floating base's coordinates come
+first (`base_x`, `base_y`, `base_z` in m, `base_yaw`, `base_pitch`, `base_roll` in rad, Z-Y-X) and
+then the joints (rad); per actuator `<name>_force_N` (linear) or `<name>_torque_N_m` (rotary,
+four-bar servo), positive extending a linear actuator; per linear actuator `<name>_length_m`; per
+four-bar `<name>_servo_angle_rad` (what the servo is commanded to); per contact of the plan
+`<foot>_fx_N`, `<foot>_fy_N`, `<foot>_fz_N`, the contact force on the foot in world axes, zero in
+swing. Values are written with full precision (they read back as the same floats).
 """
 
 from __future__ import annotations
@@ -17,25 +20,35 @@ from pathlib import Path
 import numpy as np
 
 from comorph.problem.problem import CoDesignProblem
-from comorph.results.design_bodies import require_fixed_base
+
+LENGTH_COORDINATES = {"base_x", "base_y", "base_z"}  # metres; every other coordinate is an angle
 
 
 def motion_columns(problem: CoDesignProblem, x: np.ndarray) -> dict[str, np.ndarray]:
     """Column name -> values over frames, in the order written."""
-    robot = problem.robot
-    require_fixed_base(robot)  # a floating base's coordinates are not joints (and not all radians)
+    robot, layout = problem.robot, problem.layout
     q, qd, qdd = problem.equation_of_motion.motion_derivatives(x)
-    tau = problem.layout.tau(x)
-    lengths = problem.stroke.lengths(x)  # (frames, linear actuators)
+    tau = layout.tau(x)
+    lengths = problem.stroke.values(x)  # (frames, linear actuators)
     columns = {"time_s": problem.plan.times}
-    for suffix, values in (("q_rad", q), ("qd_rad_per_s", qd), ("qdd_rad_per_s2", qdd)):
-        for j, joint in enumerate(robot.joint_names):
-            columns[f"{joint}_{suffix}"] = values[:, j]
+    for name, values in (("q", q), ("qd", qd), ("qdd", qdd)):
+        for j, coordinate in enumerate(robot.coordinate_names):
+            unit = "m" if coordinate in LENGTH_COORDINATES else "rad"
+            unit += {"q": "", "qd": "_per_s", "qdd": "_per_s2"}[name]
+            columns[f"{coordinate}_{name}_{unit}"] = values[:, j]
     for k, actuator in enumerate(robot.actuators):
         unit = "force_N" if actuator.kind == "linear" else "torque_N_m"
         columns[f"{actuator.name}_{unit}"] = tau[:, k]
     for column, k in enumerate(robot.linear_actuator_indices):
         columns[f"{robot.actuator_names[k]}_length_m"] = lengths[:, column]
+    if robot.fourbar_indices:
+        servo = robot.servo_angles.map(problem.plan.frames)(q.T, layout.design(x)).full().T
+        for column, k in enumerate(robot.fourbar_indices):
+            columns[f"{robot.actuator_names[k]}_servo_angle_rad"] = servo[:, column]
+    forces = layout.contact_forces(x)  # (frames, contacts, 3), zero in swing
+    for c, foot in enumerate(problem.plan.contact_names):
+        for a, axis in enumerate("xyz"):
+            columns[f"{foot}_f{axis}_N"] = forces[:, c, a]
     return columns
 
 

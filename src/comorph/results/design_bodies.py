@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from comorph.errors import ComorphError
+from comorph.model.fourbar import plane_basis
 from comorph.model.robot import Robot
 
 
@@ -21,10 +22,12 @@ class LinkBody:
     name: str
     parent: str  # a link name or the base's name
     joint_name: str
-    joint_axis: np.ndarray  # unit vector in the link (and parent) frame
+    joint_axis: np.ndarray  # unit vector in the joint frame (the link frame at q = 0, after joint_rotation)
     joint_lower: float  # rad
     joint_upper: float  # rad
     joint_origin: np.ndarray  # joint position in the parent frame
+    joint_rotation: np.ndarray  # (3, 3) fixed rotation of the joint frame in the parent frame
+    joint_rpy: np.ndarray  # the same as URDF roll, pitch, yaw (rad)
     length: float  # box along local x, from 0 to length
     width: float  # along local y
     height: float  # along local z
@@ -55,6 +58,44 @@ class RotaryActuatorBody:
 
 
 @dataclass(frozen=True)
+class FourBarBody:
+    """A servo driving `joint_name` through a planar four-bar: the servo at `servo` on the joint's
+    parent link turns a crank of `crank_length`; a coupler of `coupler_length` joins the crank tip
+    to `rocker` on the child link. The loop lies in the plane normal to `axis` (the joint axis in
+    the parent link's frame); the servo angle is measured about `axis` from `plane_u`, towards
+    axis x plane_u (comorph.model.fourbar.plane_basis), and `branch` picks the assembly."""
+
+    name: str
+    joint_name: str
+    servo: AttachedPoint
+    rocker: AttachedPoint
+    crank_length: float
+    coupler_length: float
+    branch: int
+    axis: np.ndarray  # unit, in the parent link's frame
+    plane_u: np.ndarray  # the servo angle's zero direction, in the parent link's frame
+    servo_lower: float  # rad
+    servo_upper: float  # rad
+    toggle_margin: float  # rad
+
+
+@dataclass(frozen=True)
+class BaseBody:
+    """A floating base: a box centred on the base frame, with the payloads it holds."""
+
+    name: str
+    length: float
+    width: float
+    height: float
+    mass: float  # box plus payloads
+    com: np.ndarray  # in the base frame
+    inertia_com: np.ndarray  # (3, 3) about the centre of mass, base axes
+
+
+ActuatorBody = LinearActuatorBody | RotaryActuatorBody | FourBarBody
+
+
+@dataclass(frozen=True)
 class DesignBodies:
     """A robot at one design: everything an exporter writes, in SI units and link frames."""
 
@@ -62,21 +103,23 @@ class DesignBodies:
     base: str
     gravity: np.ndarray
     links: list[LinkBody]  # in spec order (parents before children)
-    actuators: list[LinearActuatorBody | RotaryActuatorBody]  # in spec order
+    actuators: list[ActuatorBody]  # in spec order
     end_effectors: dict[str, AttachedPoint]
+    floating_base: BaseBody | None = None  # None: the base is fixed to the world
 
     def children(self, parent: str) -> list[LinkBody]:
         return [link for link in self.links if link.parent == parent]
 
 
-def require_fixed_base(robot: Robot) -> None:
-    """Exports and the replay cover fixed-base robots; a floating base gets one line saying so."""
-    if robot.spec.base.type != "fixed":
-        raise ComorphError(f"base.type: a {robot.spec.base.type} base cannot be exported or replayed yet; exports support fixed-base robots")
+def _inertia_about_com(mass: float, first_moment: np.ndarray, inertia_origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre of mass, inertia about it) from the first moment and the inertia about the origin."""
+    com = first_moment / mass
+    # Parallel-axis theorem back from the frame origin to the centre of mass.
+    inertia_com = inertia_origin - mass * (com @ com * np.eye(3) - np.outer(com, com))
+    return com, 0.5 * (inertia_com + inertia_com.T)
 
 
 def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
-    require_fixed_base(robot)
     design = np.asarray(design, dtype=float)
     spec = robot.spec
     props = robot.mass_properties(design).full()
@@ -90,35 +133,67 @@ def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
 
     links = []
     for i, link in enumerate(spec.links):
-        mass, first_moment, inertia_origin = props[i, 0], props[i, 1:4], props[i, 4:].reshape(3, 3)
-        com = first_moment / mass
-        # Parallel-axis theorem back from the link origin to the centre of mass.
-        inertia_com = inertia_origin - mass * (com @ com * np.eye(3) - np.outer(com, com))
+        mass = props[i, 0]
+        com, inertia_com = _inertia_about_com(mass, props[i, 1:4], props[i, 4:].reshape(3, 3))
         links.append(
             LinkBody(
                 name=link.name,
                 parent=link.parent,
                 joint_name=link.joint.name,
                 joint_axis=np.asarray(robot.joint_axis[i], dtype=float),
-                joint_lower=float(robot.joint_lower[i]),
-                joint_upper=float(robot.joint_upper[i]),
+                joint_lower=float(robot.joint_lower[robot.n_base + i]),  # the base coordinates come first
+                joint_upper=float(robot.joint_upper[robot.n_base + i]),
                 joint_origin=origins[i],
+                joint_rotation=robot.joint_origin_rotation[i].copy(),
+                joint_rpy=np.deg2rad(np.asarray(link.joint.rpy_deg, dtype=float)),
                 length=float(evaluate(robot.link_length(link.name))[0]),
                 width=float(link.width),
                 height=float(link.height),
                 mass=float(mass),
                 com=com,
-                inertia_com=0.5 * (inertia_com + inertia_com.T),
+                inertia_com=inertia_com,
             )
         )
-    actuators: list[LinearActuatorBody | RotaryActuatorBody] = []
+    actuators: list[ActuatorBody] = []
     for k, (act, kind) in enumerate(zip(spec.actuators, (a.kind for a in robot.actuators))):
         if kind == "linear":
             ends = [point(p.link, p.anchor, p.offset) for p in (act.attach_from, act.attach_to)]
             actuators.append(LinearActuatorBody(act.name, float(act.body_length), float(act.stroke), *ends))
         elif kind == "rotary":
             actuators.append(RotaryActuatorBody(act.name, act.joint))
+        elif kind == "fourbar":
+            actuators.append(_fourbar_body(robot, act, evaluate, point))
         else:
-            raise ComorphError(f"actuators[{k}] ({act.name}): {kind} actuators cannot be exported yet; URDF and MJCF export supports rotary and linear actuators")
+            raise ComorphError(f"actuators[{k}] ({act.name}): {kind} actuators cannot be exported; URDF and MJCF export supports rotary, linear and four-bar actuators")
     end_effectors = {ee.name: point(ee.link, ee.anchor, ee.offset) for ee in spec.end_effectors}
-    return DesignBodies(spec.name, spec.base.name, robot.gravity.copy(), links, actuators, end_effectors)
+    floating_base = _base_body(robot, design) if robot.floating else None
+    return DesignBodies(spec.name, spec.base.name, robot.gravity.copy(), links, actuators, end_effectors, floating_base)
+
+
+def _fourbar_body(robot: Robot, act, evaluate, point) -> FourBarBody:
+    j = robot.joint_names.index(act.joint)
+    # The loop plane is normal to the joint axis as seen from the parent link (the joint's fixed
+    # origin rotation applied), exactly as robot.servo_angles measures it.
+    axis = np.asarray(robot.joint_axis_in_parent[j], dtype=float)
+    return FourBarBody(
+        name=act.name,
+        joint_name=act.joint,
+        servo=point(act.servo.link, act.servo.anchor, act.servo.offset),
+        rocker=point(act.rocker.link, act.rocker.anchor, act.rocker.offset),
+        crank_length=float(evaluate(robot.scalar(act.crank_length))[0]),
+        coupler_length=float(evaluate(robot.scalar(act.coupler_length))[0]),
+        branch=int(act.branch),
+        axis=axis,
+        plane_u=plane_basis(axis)[0],
+        servo_lower=float(np.deg2rad(act.servo_lower_deg)),
+        servo_upper=float(np.deg2rad(act.servo_upper_deg)),
+        toggle_margin=float(np.deg2rad(act.toggle_margin_deg)),
+    )
+
+
+def _base_body(robot: Robot, design: np.ndarray) -> BaseBody:
+    base = robot.spec.base
+    mass, first_moment, inertia_origin = (ca.Function("base", [robot.p], [v])(design).full() for v in robot.base_mass_properties)
+    mass = float(mass.item())
+    com, inertia_com = _inertia_about_com(mass, first_moment.ravel(), inertia_origin)
+    return BaseBody(base.name, float(base.length), float(base.width), float(base.height), mass, com, inertia_com)

@@ -1,7 +1,9 @@
 """`comorph export RUN`: the initial and the optimised design as URDF and MJCF, their motion as CSV.
 
 Files (in --out, default RUN/export): initial_<spec>.urdf, final_<spec>.urdf, initial_<spec>.xml
-and final_<spec>.xml (MJCF), initial_<spec>_motion.csv and final_<spec>_motion.csv.
+and final_<spec>.xml (MJCF), initial_<spec>_motion.csv and final_<spec>_motion.csv. A multi-task
+run has one URDF per point (rated for the most demanding task) and an MJCF (its own ground and
+feet) and a motion CSV per task: <label>_<spec>_<task>.xml, <label>_<spec>_<task>_motion.csv.
 Exporters are imported only when the command runs, so the CLI starts fast.
 """
 
@@ -9,8 +11,8 @@ from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path
-from typing import Optional
 
+import numpy as np
 import typer
 
 
@@ -23,24 +25,27 @@ class ExportFormat(str, Enum):
 def export_run(run: str | Path, out: str | Path, formats: list[ExportFormat]) -> list[Path]:
     """Write the chosen formats for the run's initial and final points; returns the files written."""
     from comorph.results.csv_export import write_motion_csv
-    from comorph.results.mjcf_export import write_mjcf
-    from comorph.results.run_points import load_run_points
-    from comorph.results.urdf_export import motion_ratings, write_urdf
+    from comorph.results.mjcf_export import contacts_of, write_mjcf
+    from comorph.results.run_points import load_run_points, task_problems
+    from comorph.results.urdf_export import JointRatings, motion_ratings, write_urdf
 
     points = load_run_points(run)
-    problem, robot = points.problem, points.problem.robot
+    robot, tasks = points.problem.robot, task_problems(points.problem)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for label, x in points.points.items():
-        design = problem.layout.design(x)
-        stem = out / f"{label}_{robot.name}"
+        design = points.problem.layout.design(x)
         if ExportFormat.URDF in formats:
-            written.append(write_urdf(robot, design, stem.with_suffix(".urdf"), motion_ratings(problem, x)))
-        if ExportFormat.MJCF in formats:
-            written.append(write_mjcf(robot, design, stem.with_suffix(".xml")))
-        if ExportFormat.CSV in formats:
-            written.append(write_motion_csv(problem, x, out / f"{label}_{robot.name}_motion.csv"))
+            needs = [motion_ratings(task, x) for task in tasks.values()]
+            ratings = JointRatings(np.max([r.effort for r in needs], axis=0), np.max([r.velocity for r in needs], axis=0))
+            written.append(write_urdf(robot, design, out / f"{label}_{robot.name}.urdf", ratings))
+        for name, task in tasks.items():
+            stem = f"{label}_{robot.name}" + (f"_{name}" if name else "")
+            if ExportFormat.MJCF in formats:
+                written.append(write_mjcf(robot, design, out / f"{stem}.xml", contacts=contacts_of(task, x)))
+            if ExportFormat.CSV in formats:
+                written.append(write_motion_csv(task, x, out / f"{stem}_motion.csv"))
     return written
 
 
@@ -48,10 +53,10 @@ def register(app: typer.Typer) -> None:
     @app.command("export")
     def export_command(
         run: Path = typer.Argument(..., metavar="RUN", help="Run directory (the --out of comorph optimize)."),
-        urdf: bool = typer.Option(False, "--urdf", help="URDF (Pinocchio, ROS); linear actuators in <comorph:linear_actuator> blocks."),
-        mjcf: bool = typer.Option(False, "--mjcf", help="MJCF (MuJoCo); linear actuators as tendons with motors."),
-        csv: bool = typer.Option(False, "--csv", help="The motion: time, joint positions, velocities, accelerations, forces, lengths."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Directory for the files. Default: RUN/export."),
+        urdf: bool = typer.Option(False, "--urdf", help="URDF (Pinocchio, ROS); linear actuators and four-bars in <comorph:...> blocks, a floating base as the root link."),
+        mjcf: bool = typer.Option(False, "--mjcf", help="MJCF (MuJoCo); linear actuators as tendons with motors, four-bars as linkages, a floating base on a free joint, feet and ground for contacts."),
+        csv: bool = typer.Option(False, "--csv", help="The motion: time, positions, velocities, accelerations, forces, lengths, servo angles, contact forces."),
+        out: Path | None = typer.Option(None, "--out", help="Directory for the files. Default: RUN/export."),
     ) -> None:
         """Write the initial and optimised design as URDF and MJCF and their motion as CSV (all three if none is chosen)."""
         from comorph.cli import _fail, console

@@ -1,8 +1,15 @@
 """MJCF (MuJoCo) of one design: nested bodies with explicit inertia, box geoms, hinge joints, actuators.
 
-- Each link is a body at its joint origin (no fixed rotation, as in comorph), with an explicit
+- Each link is a body at its joint origin, turned by the joint's fixed rotation (`quat`), with an explicit
   `<inertial>` (mass, centre of mass, full inertia about it: box plus payloads) and a box geom.
-- Geoms neither collide nor make contacts (contype = conaffinity = 0): comorph has no collisions.
+- Geoms neither collide nor make contacts (contype = conaffinity = 0): comorph has no collisions,
+  except the feet of a plan with contacts: each foot end effector is a small sphere (radius
+  `FOOT_RADIUS`) centred on the foot point, and a ground plane, lowered by that radius below the
+  planned stance height so a sphere touches it exactly when its foot is on the plan, has the task's
+  friction coefficient (MuJoCo's default pyramidal cone, as comorph's friction pyramids).
+- A floating base is a body with a `<freejoint>`: MuJoCo's qpos is (x, y, z, quaternion w x y z),
+  its qvel the linear velocity of the base origin in world and the angular velocity in base axes
+  (comorph.results.mujoco_state maps comorph's x, y, z, yaw, pitch, roll onto these).
 - A rotary actuator is a `<motor>` on its joint. A linear actuator is a spatial tendon between two
   sites at its attachment points with a `<motor>` on the tendon (gear 1): MuJoCo's tendon length is
   the distance between the sites, its moment arm d(length)/dq is comorph's moment-arm column, and
@@ -10,22 +17,84 @@
   force does. Controls are unlimited (comorph has no force limit); tests check both signs.
   Tendons have no length range: the stroke is a constraint of the plan, not an end stop, so a
   replay can report by how much a tracked motion would overrun it.
+- A four-bar is the real linkage: a crank body hinged at the servo point on the parent link, a
+  coupler body hinged at the crank tip, and an equality `<connect>` holding the coupler tip on the
+  rocker point of the child link (two sites), all hinges about the loop's axis. The servo is a
+  `<motor>` on the crank hinge, whose angle is comorph's servo angle (zero along `plane_u`). comorph's
+  bars are massless; MuJoCo needs mass on a moving body, so each bar gets `BAR_MASS` (1 mg) with a
+  tiny inertia. MuJoCo's loop constraint is soft, and the servo torque on a nearly massless crank
+  opened it by 7 mm on the four-bar arm, so both linkage hinges carry an armature of
+  `LINKAGE_ARMATURE` (a servo's rotor inertia seen through its gears is of this order or larger)
+  and the constraint is made stiff (time constant two physics steps, impedance 0.9999): the loop
+  then stays closed to about 1 micrometre. The armature's torque, I * (crank or coupler angular
+  acceleration), is about 1e-4 of the servo torques of the bundled arm.
 - End effectors are sites named `end_effector_<name>`.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from comorph.model.robot import Robot
-from comorph.results.design_bodies import DesignBodies, LinearActuatorBody, LinkBody, design_bodies
+from comorph.model.spatial import rotation_quaternion
+from comorph.results.design_bodies import (
+    DesignBodies,
+    FourBarBody,
+    LinearActuatorBody,
+    LinkBody,
+    design_bodies,
+)
 from comorph.results.urdf_export import number, vector
 
 DEFAULT_TIMESTEP = 0.001  # s
+FOOT_RADIUS = 0.005  # m: contact sphere of a foot
+BAR_MASS = 1e-6  # kg: each four-bar bar (massless in comorph)
+BAR_RADIUS = 0.004  # m: drawn size of a bar
+LINKAGE_ARMATURE = 1e-3  # kg m^2 on both hinges of a four-bar (see the module docstring)
+FREE_JOINT = "floating_base"  # name of the free joint of a floating base
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """The feet that touch the ground in a plan, and the ground: its height and friction."""
+
+    feet: Sequence[str]  # end-effector names
+    ground_height: float  # m, the planned height of a foot in stance
+    friction: float
+
+
+def contacts_of(problem, x: np.ndarray) -> Contacts | None:
+    """The plan's contacts at point x (None without contacts). The ground is flat at the mean
+    planned height of the stance feet (scaled by x's plan scale, like the targets)."""
+    plan = problem.plan
+    if not plan.contacts:
+        return None
+    heights = [plan.targets[foot][plan.contacts[foot], 2] for foot in plan.contact_names if foot in plan.targets]
+    heights = np.concatenate(heights) if heights else np.zeros(1)
+    return Contacts(tuple(plan.contact_names), float(np.mean(heights)) * float(problem.layout.kappa(x)[2]), float(plan.friction_coefficient))
+
+
+def foot_geom(foot: str) -> str:
+    return f"foot_{foot}"
+
+
+def crank_joint(fourbar: str) -> str:
+    return f"{fourbar}_crank"
+
+
+def coupler_joint(fourbar: str) -> str:
+    return f"{fourbar}_coupler"
+
+
+def loop_sites(fourbar: str) -> tuple[str, str]:
+    """(coupler tip, rocker point): the two sites the loop's connect constraint holds together."""
+    return f"{fourbar}_coupler_tip", f"{fourbar}_rocker"
 
 
 def site_name(actuator: str, end: str) -> str:
@@ -36,7 +105,8 @@ def end_effector_site(name: str) -> str:
     return f"end_effector_{name}"
 
 
-def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMESTEP) -> str:
+def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMESTEP, contacts: Contacts | None = None) -> str:
+    """The MJCF of `robot` at `design`; with `contacts`, foot spheres and a ground plane."""
     bodies = design_bodies(robot, design)
     root = ET.Element("mujoco", {"model": bodies.name})
     root.append(ET.Comment(" written by comorph: SI units, link frames at their joints, boxes along local x "))
@@ -46,11 +116,29 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
     ET.SubElement(default, "geom", {"contype": "0", "conaffinity": "0", "rgba": "0.6 0.65 0.75 1"})
     ET.SubElement(default, "site", {"size": "0.008", "rgba": "0.9 0.4 0.1 1"})
     worldbody = ET.SubElement(root, "worldbody")
+    feet = list(contacts.feet) if contacts is not None else []
+    if contacts is not None:
+        friction = vector([contacts.friction, 0.005, 0.0001])  # sliding, MuJoCo's default torsional and rolling
+        ground = {"name": "ground", "type": "plane", "size": "0 0 1", "pos": vector([0.0, 0.0, contacts.ground_height - FOOT_RADIUS]), "rgba": "0.85 0.85 0.8 1"}
+        ET.SubElement(worldbody, "geom", {**ground, "contype": "0", "conaffinity": "1", "condim": "3", "friction": friction})
     sites = _sites_by_link(bodies)
-    for site in sites.get(bodies.base, []):
-        ET.SubElement(worldbody, "site", site)
-    for link in bodies.children(bodies.base):
-        _append_body(worldbody, link, bodies, sites)
+    if bodies.floating_base is None:
+        _append_contents(worldbody, bodies.base, bodies, sites, feet)
+    else:
+        base = bodies.floating_base
+        body = ET.SubElement(worldbody, "body", {"name": base.name})
+        ET.SubElement(body, "freejoint", {"name": FREE_JOINT})
+        _append_inertial(body, base.mass, base.com, base.inertia_com)
+        ET.SubElement(body, "geom", {"type": "box", "size": vector([base.length / 2, base.width / 2, base.height / 2])})
+        _append_contents(body, base.name, bodies, sites, feet)
+    fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
+    if fourbars:
+        equality = ET.SubElement(root, "equality")
+        # Stiff: a time constant of two physics steps (the smallest MuJoCo keeps stable), impedance near 1.
+        stiff = {"solref": vector([2 * timestep, 1.0]), "solimp": "0.9999 0.9999 0.001 0.5 2"}
+        for act in fourbars:
+            tip, rocker = loop_sites(act.name)
+            ET.SubElement(equality, "connect", {"name": f"{act.name}_loop", "site1": tip, "site2": rocker, **stiff})
 
     linear = [a for a in bodies.actuators if isinstance(a, LinearActuatorBody)]
     if linear:
@@ -63,6 +151,8 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
     for act in bodies.actuators:
         if isinstance(act, LinearActuatorBody):
             ET.SubElement(actuators, "motor", {"name": act.name, "tendon": act.name, "gear": "1"})
+        elif isinstance(act, FourBarBody):
+            ET.SubElement(actuators, "motor", {"name": act.name, "joint": crank_joint(act.name), "gear": "1"})
         else:
             ET.SubElement(actuators, "motor", {"name": act.name, "joint": act.joint_name, "gear": "1"})
     ET.indent(root)
@@ -75,34 +165,75 @@ def _sites_by_link(bodies: DesignBodies) -> dict[str, list[dict[str, str]]]:
         if isinstance(act, LinearActuatorBody):
             for end, point in (("from", act.attach_from), ("to", act.attach_to)):
                 sites.setdefault(point.link, []).append({"name": site_name(act.name, end), "pos": vector(point.position)})
+        if isinstance(act, FourBarBody):
+            sites.setdefault(act.rocker.link, []).append({"name": loop_sites(act.name)[1], "pos": vector(act.rocker.position)})
     for name, point in bodies.end_effectors.items():
         sites.setdefault(point.link, []).append({"name": end_effector_site(name), "pos": vector(point.position), "rgba": "0.1 0.8 0.2 1"})
     return sites
 
 
-def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict) -> None:
-    body = ET.SubElement(parent, "body", {"name": link.name, "pos": vector(link.joint_origin)})
-    inertia = link.inertia_com
+def _append_inertial(body: ET.Element, mass: float, com, inertia: np.ndarray) -> None:
     full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
-    ET.SubElement(body, "inertial", {"pos": vector(link.com), "mass": number(link.mass), "fullinertia": vector(full)})
+    ET.SubElement(body, "inertial", {"pos": vector(com), "mass": number(mass), "fullinertia": vector(full)})
+
+
+def _append_contents(body: ET.Element, link: str, bodies: DesignBodies, sites: dict, feet: list[str]) -> None:
+    """What hangs on one link's body: its sites, foot spheres, four-bars whose servo it holds, child links."""
+    for site in sites.get(link, []):
+        ET.SubElement(body, "site", site)
+    for name, point in bodies.end_effectors.items():
+        if name in feet and point.link == link:
+            foot = {"name": foot_geom(name), "type": "sphere", "size": number(FOOT_RADIUS), "pos": vector(point.position), "rgba": "0.1 0.8 0.2 1"}
+            ET.SubElement(body, "geom", {**foot, "contype": "1", "conaffinity": "0", "condim": "3"})
+    for act in bodies.actuators:
+        if isinstance(act, FourBarBody) and act.servo.link == link:
+            _append_linkage(body, act, bodies)
+    for child in bodies.children(link):
+        _append_body(body, child, bodies, sites, feet)
+
+
+def _append_linkage(parent: ET.Element, act: FourBarBody, bodies: DesignBodies) -> None:
+    """Crank hinged at the servo (frame = the parent's, so its hinge angle is the servo angle),
+    coupler hinged at the crank tip; both turn about the loop's axis."""
+    driven = next(link for link in bodies.links if link.joint_name == act.joint_name)
+    # The rocker point's height along the axis is constant (the joint turns about a parallel axis):
+    # the coupler tip sits at that height so the loop closes in its plane.
+    height = act.axis @ (driven.joint_origin - act.servo.position) + driven.joint_axis @ act.rocker.position
+    crank_tip = act.crank_length * act.plane_u
+    coupler_tip = act.coupler_length * act.plane_u + height * act.axis
+    crank = ET.SubElement(parent, "body", {"name": crank_joint(act.name), "pos": vector(act.servo.position)})
+    _append_bar(crank, crank_joint(act.name), act.axis, crank_tip, LINKAGE_ARMATURE)
+    coupler = ET.SubElement(crank, "body", {"name": coupler_joint(act.name), "pos": vector(crank_tip)})
+    _append_bar(coupler, coupler_joint(act.name), act.axis, coupler_tip, LINKAGE_ARMATURE)
+    ET.SubElement(coupler, "site", {"name": loop_sites(act.name)[0], "pos": vector(coupler_tip)})
+
+
+def _append_bar(body: ET.Element, joint: str, axis: np.ndarray, tip: np.ndarray, armature: float) -> None:
+    length = float(np.linalg.norm(tip))
+    inertia = BAR_MASS * max(length, 0.01) ** 2 / 12  # a rod's, about every axis (keeps MuJoCo's checks happy)
+    ET.SubElement(body, "inertial", {"pos": vector(tip / 2), "mass": number(BAR_MASS), "diaginertia": vector([inertia] * 3)})
+    ET.SubElement(body, "joint", {"name": joint, "type": "hinge", "axis": vector(axis), "armature": number(armature)})
+    ET.SubElement(body, "geom", {"type": "capsule", "fromto": vector([0.0, 0.0, 0.0, *tip]), "size": number(BAR_RADIUS), "rgba": "0.9 0.6 0.2 1"})
+
+
+def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict, feet: list[str]) -> None:
+    body = ET.SubElement(parent, "body", {"name": link.name, "pos": vector(link.joint_origin), "quat": vector(rotation_quaternion(link.joint_rotation))})
+    _append_inertial(body, link.mass, link.com, link.inertia_com)
     ET.SubElement(body, "joint", {"name": link.joint_name, "type": "hinge", "axis": vector(link.joint_axis), "range": vector([link.joint_lower, link.joint_upper])})
     ET.SubElement(body, "geom", {"type": "box", "pos": vector([link.length / 2, 0.0, 0.0]), "size": vector([link.length / 2, link.width / 2, link.height / 2])})
-    for site in sites.get(link.name, []):
-        ET.SubElement(body, "site", site)
-    for child in bodies.children(link.name):
-        _append_body(body, child, bodies, sites)
+    _append_contents(body, link.name, bodies, sites, feet)
 
 
-def write_mjcf(robot: Robot, design: np.ndarray, path: str | Path, timestep: float = DEFAULT_TIMESTEP) -> Path:
+def write_mjcf(robot: Robot, design: np.ndarray, path: str | Path, timestep: float = DEFAULT_TIMESTEP, contacts: Contacts | None = None) -> Path:
     path = Path(path)
-    path.write_text(mjcf_text(robot, design, timestep))
+    path.write_text(mjcf_text(robot, design, timestep, contacts))
     return path
 
 
 def dof_indices(model, robot: Robot) -> np.ndarray:
-    """MuJoCo's dof address of each comorph joint, in robot joint order (MuJoCo orders a tree
-    depth-first as written, comorph in spec order; they differ for branching trees). A model of
-    hinges only has one qpos per dof, so these also index qpos."""
+    """MuJoCo's dof address of each comorph joint (not the base), in robot joint order (MuJoCo
+    orders a tree depth-first as written, comorph in spec order; they differ for branching trees).
+    qpos addresses differ once there is a free joint: see comorph.results.mujoco_state."""
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.joint_names]
     return np.array([model.jnt_dofadr[i] for i in ids], dtype=int)
 

@@ -1,8 +1,10 @@
-"""A static picture of designs at one frame: link boxes, linear actuators, payloads, end effectors
-and their targets, projected onto the plane that best shows the robot.
+"""A static picture of designs at one frame: link boxes, a floating base's body, linear actuators,
+four-bar bars, payloads, end effectors and their targets, projected onto the plane that best shows
+the robot.
 
 All positions come from the Robot's own symbolic kinematics (`_link_poses`, `point_in_world`)
-through one CasADi function; nothing here re-implements kinematics.
+through one CasADi function, and the base body and four-bar bars from the 3-D scene's primitives
+(results/scene.py); nothing here re-implements kinematics.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull
 
 from comorph.model.robot import Robot
+from comorph.results.scene import Box, Rod, pose_primitives
 from comorph.spec import LinearActuatorSpec
 
 # Box corners in units of (length, width, height): x from the joint to the end, y and z centred.
@@ -80,11 +83,21 @@ class RobotGeometry:
     horn_feet: np.ndarray  # (k, 2, 3): the feet on their links' axes of attach_from and attach_to
     payloads: np.ndarray  # (m, 3)
     end_effectors: np.ndarray  # (e, 3)
+    base_box: Box | None  # a floating base's body
+    bars: list[Rod]  # four-bars: crank, coupler and rocker arm of each
+
+    def points(self) -> np.ndarray:
+        """(n, 3) every point the picture draws, for its extent."""
+        parts = [self.link_corners.reshape(-1, 3), self.attach_from, self.attach_to, self.payloads, self.end_effectors]
+        parts += [self.base_box.corners()] if self.base_box is not None else []
+        parts += [np.stack([bar.start, bar.end]) for bar in self.bars]
+        return np.concatenate(parts)
 
 
 def robot_geometry(robot: Robot, q: np.ndarray, design: np.ndarray) -> RobotGeometry:
     values = [v.full().T for v in geometry_function(robot)(np.asarray(q, float), np.asarray(design, float))]
     origins, ends, corners, axes, attach_from, attach_to, horns, payloads, effectors = values
+    scene = pose_primitives(robot, q, design)
     return RobotGeometry(
         link_names=list(robot.link_names),
         link_origins=origins,
@@ -98,6 +111,8 @@ def robot_geometry(robot: Robot, q: np.ndarray, design: np.ndarray) -> RobotGeom
         horn_feet=horns.reshape(len(attach_from), 2, 3),
         payloads=payloads,
         end_effectors=effectors,
+        base_box=next(iter(scene.of_kind("base")), None),
+        bars=[rod for rod in scene.rods if rod.name.split(":")[0] in ("crank", "coupler", "rocker")],
     )
 
 
@@ -148,6 +163,10 @@ class DrawnPoint:
 
 def draw_robot(axes, geometry: RobotGeometry, projection: Projection, colour: str) -> None:
     """Draw one robot; every artist has a gid naming what it is ("link:link1", "actuator:a1", ...)."""
+    if geometry.base_box is not None:  # the body behind its legs
+        corners = projection(geometry.base_box.corners())
+        hull = corners[ConvexHull(corners).vertices]
+        axes.add_patch(Polygon(hull, closed=True, facecolor=colour, edgecolor="black", alpha=0.2, linewidth=1.0, hatch="//", gid=geometry.base_box.name))
     # Far links first, so nearer ones are drawn over them.
     order = np.argsort(-projection.depth(geometry.link_corners.mean(axis=1)))
     for i in order:
@@ -161,6 +180,11 @@ def draw_robot(axes, geometry: RobotGeometry, projection: Projection, colour: st
     axes.plot(joints[:, 0], joints[:, 1], "o", color="white", markeredgecolor="black", markersize=5, gid="joints")
     for j in geometry.servo_joints:
         axes.plot(*joints[j], "o", color="tab:green", markeredgecolor="black", markersize=10, gid=f"servo:{geometry.link_names[j]}")
+    for bar in geometry.bars:  # four-bars: the crank and coupler dark, the rocker arm on its link
+        segment = projection(np.stack([bar.start, bar.end]))
+        axes.plot(segment[:, 0], segment[:, 1], color="0.15", linewidth=2.2, solid_capstyle="round", marker="o", markersize=3, gid=bar.name)
+        if bar.name.startswith("crank:"):  # the four-bar's servo turns the crank
+            axes.plot(*segment[0], "o", color="tab:green", markeredgecolor="black", markersize=10, gid="servo:" + bar.name.split(":", 1)[1])
     for k, name in enumerate(geometry.actuator_names):
         segment = projection(np.stack([geometry.attach_from[k], geometry.attach_to[k]]))
         for end, foot in zip(segment, projection(geometry.horn_feet[k])):
@@ -193,8 +217,7 @@ def _axis_label(direction: np.ndarray) -> str:
 
 def _projected_extent(geometries: list[RobotGeometry], targets: dict[str, np.ndarray], projection: Projection) -> tuple[np.ndarray, np.ndarray]:
     points = [np.zeros((1, 3))]  # the base origin
-    for g in geometries:
-        points += [g.link_corners.reshape(-1, 3), g.attach_from, g.attach_to, g.payloads, g.end_effectors]
+    points += [g.points() for g in geometries]
     points += list(targets.values())
     extent = projection(np.concatenate(points))
     return extent.min(axis=0), extent.max(axis=0)

@@ -16,6 +16,7 @@ import yaml
 
 from comorph import __version__
 from comorph.errors import ComorphError
+from comorph.problem.multitask import MultiTaskProblem
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult
 from comorph.spec import Spec, spec_to_dict
@@ -29,8 +30,11 @@ def _write_atomically(path: Path, text: str) -> None:
     os.replace(temporary, path)
 
 
-def point_summary(problem: CoDesignProblem, x: np.ndarray) -> dict:
-    """Everything a report needs about one design-and-motion point, in SI units."""
+def point_summary(problem: CoDesignProblem | MultiTaskProblem, x: np.ndarray) -> dict:
+    """Everything a report needs about one design-and-motion point, in SI units. A multi-task
+    point has the peaks over all tasks, each task's peak, and each task's own summary."""
+    if isinstance(problem, MultiTaskProblem):
+        return multi_task_summary(problem, x)
     peak, frame, actuator = problem.peak_actuator_force(x)
     return {
         "peak_actuator_force": peak,
@@ -46,10 +50,31 @@ def point_summary(problem: CoDesignProblem, x: np.ndarray) -> dict:
         "total_mass": problem.robot.total_mass(problem.layout.design(x)),
         "q": problem.layout.q(x).tolist(),
         "tau": problem.layout.tau(x).tolist(),
-        "actuator_lengths": problem.stroke.lengths(x).tolist(),
+        "actuator_lengths": problem.stroke.values(x).tolist(),
         "contact_forces": problem.layout.contact_forces(x).tolist(),
         "servo_angles": [problem.robot.servo_angles(q, problem.layout.design(x)).full().ravel().tolist() for q in problem.layout.q(x)],
         "loop_closure_error": loop_closure_error(problem, x),
+    }
+
+
+def multi_task_summary(problem: MultiTaskProblem, x: np.ndarray) -> dict:
+    peak, frame, actuator = problem.peak_actuator_force(x)
+    task, task_frame = problem.task_frame(frame)
+    tasks = {name: point_summary(task_problem, x) for name, task_problem in problem.tasks.items()}
+    return {
+        "peak_actuator_force": peak,
+        "peak_actuator": problem.robot.actuator_names[actuator],
+        "peak_task": task,
+        "peak_frame": task_frame,
+        "peak_per_task": {name: summary["peak_actuator_force"] for name, summary in tasks.items()},
+        "peak_per_actuator": problem.peak_per_actuator(x),
+        "peak_per_group": problem.peak_per_group(x),
+        "peak_contact_force": problem.peak_contact_force(x),
+        "constraint_error": problem.constraint_error(x),
+        "inequality_violation": problem.inequality_violation(x),
+        "design": problem.design_dict(x),
+        "total_mass": problem.robot.total_mass(problem.layout.design(x)),
+        "tasks": tasks,
     }
 
 
@@ -60,27 +85,42 @@ def loop_closure_error(problem: CoDesignProblem, x: np.ndarray) -> float:
     return float(max(residuals, default=0.0))
 
 
-def design_spec(spec: Spec, problem: CoDesignProblem, x: np.ndarray) -> dict:
-    """The spec with the design of x, and its first pose as IK seed, so a new run starts there."""
+def portable_spec_dict(spec: Spec) -> dict:
+    """The spec as data that reads back from any directory: plan files become absolute paths."""
     data = spec_to_dict(spec)
+    tasks = data["tasks"] if data.get("tasks") is not None else {"task": data["task"]}
+    for name, task in tasks.items():
+        if task.get("plan_file") is not None:
+            directory = spec.single_task(name).directory if spec.multi_task else spec.directory
+            task["plan_file"] = str((Path(directory or ".") / task["plan_file"]).resolve())
+    return data
+
+
+def design_spec(spec: Spec, problem: CoDesignProblem | MultiTaskProblem, x: np.ndarray) -> dict:
+    """The spec with the design of x, and each task's first pose as IK seed, so a new run starts there."""
+    data = portable_spec_dict(spec)
     for name, value in problem.design_dict(x).items():
         bounds = data["parameters"][name]
         bounds["value"] = float(np.clip(value, bounds["lower"], bounds["upper"]))
-    data["task"]["initial_pose_deg"] = np.rad2deg(problem.layout.q(x)[0]).round(9).tolist()
+    tasks = data["tasks"] if spec.multi_task else {"task": data["task"]}
+    for name, task_problem in problem.task_problems.items():
+        tasks[name]["initial_pose_deg"] = np.rad2deg(task_problem.layout.q(x)[0, task_problem.robot.n_base :]).round(9).tolist()
     return data
 
 
 class RunRecorder:
     """Writes one run's directory as the optimisation goes."""
 
-    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem, options: OptimizeOptions, x_initial: np.ndarray, from_run: str | Path | None = None):
+    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem | MultiTaskProblem, options: OptimizeOptions, x_initial: np.ndarray, from_run: str | Path | None = None, solver: str | None = None):
+        # How the points were found: edit steps with their QP solver, or the IPOPT NLP.
+        self.solver = solver or f"edit steps ({options.solver.value} QP)"
         self.from_run = None if from_run is None else str(Path(from_run).resolve())
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.spec, self.problem, self.options, self.x_initial = spec, problem, options, x_initial
         self.history_path = self.directory / "history.jsonl"
         self.history_path.write_text("")
-        _write_atomically(self.directory / "spec.yaml", yaml.safe_dump(spec_to_dict(spec), sort_keys=False))
+        _write_atomically(self.directory / "spec.yaml", yaml.safe_dump(portable_spec_dict(spec), sort_keys=False))
         self.iterations = 0
         self._write_result(x_initial, status="running", stop_reason=None)
 
@@ -99,6 +139,7 @@ class RunRecorder:
             "comorph_version": __version__,
             "spec_name": self.spec.name,
             "mode": options.mode.value,
+            "solver": self.solver,
             "parameter": options.parameter,
             "error_threshold": options.error_threshold,
             "delta": options.delta,
@@ -107,7 +148,8 @@ class RunRecorder:
             "stop_reason": stop_reason,
             "message": message,
             "iterations": self.iterations,
-            "times": self.problem.plan.times.tolist(),
+            "times": {name: task.plan.times.tolist() for name, task in self.problem.task_problems.items()} if self.spec.multi_task else self.problem.plan.times.tolist(),
+            "tasks": self.spec.task_names if self.spec.multi_task else None,
             "actuators": self.problem.robot.actuator_names,
             "joints": self.problem.robot.joint_names,
             "initial": point_summary(self.problem, self.x_initial),

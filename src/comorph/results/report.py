@@ -111,8 +111,27 @@ def peak_rows(inputs: ReportInputs) -> list[ComparisonRow]:
     return [ComparisonRow(name, [float(before[name]), float(after[name])], ".1f") for name in inputs.main["actuators"]]
 
 
-def report_figures(inputs: ReportInputs, frame: int | None = None) -> list[tuple[str, str, Figure]]:
-    """(file stem, caption, figure) of every figure in the report."""
+def task_view(inputs: ReportInputs, task: str) -> ReportInputs:
+    """A multi-task run's report inputs seen as one task: each run's points become that task's."""
+
+    def one_task(result: dict) -> dict:
+        view = dict(result, times=result["times"][task])
+        for label in ("initial", "final"):
+            view[label] = result[label]["tasks"][task]
+        return view
+
+    chain = [RunStretch(s.directory, one_task(s.result), s.history) for s in inputs.chain]
+    runs = [one_task(r) for r in inputs.runs]
+    return ReportInputs(chain, inputs.run_dirs, runs, inputs.spec.single_task(task), inputs.robot)
+
+
+def task_names(inputs: ReportInputs) -> list[str | None]:
+    """The tasks of a multi-task run, or [None] for a single-task run."""
+    return list(inputs.main.get("tasks") or [None])
+
+
+def motion_figures(inputs: ReportInputs, frame: int | None = None, prefix: str = "") -> list[tuple[str, str, Figure]]:
+    """(file stem, caption, figure) of the figures of one task's motion."""
     main, spec, before, after = inputs.main, inputs.spec, inputs.before, inputs.after
     frames = len(main["times"])
     if frame is not None and not 0 <= frame < frames:
@@ -128,6 +147,17 @@ def report_figures(inputs: ReportInputs, frame: int | None = None) -> list[tuple
     strokes = actuator_stroke_figure(spec, main["times"], before, after)
     if strokes is not None:
         figures.append(("actuator_strokes", "Every linear actuator's length over the motion, within its band [body length, body length + stroke] (grey).", strokes))
+    if not prefix:
+        return figures
+    return [(f"{prefix}_{stem}", f"Task {prefix}: {caption}", figure) for stem, caption, figure in figures]
+
+
+def report_figures(inputs: ReportInputs, frame: int | None = None) -> list[tuple[str, str, Figure]]:
+    """(file stem, caption, figure) of every figure in the report (a multi-task run: the motion
+    figures once per task, their stems prefixed with the task's name)."""
+    figures = []
+    for task in task_names(inputs):
+        figures += motion_figures(inputs, frame) if task is None else motion_figures(task_view(inputs, task), frame, task)
     stretches = ", then ".join(s.label for s in inputs.chain)
     figures.append(("evolution", f"Design parameters and peak actuator force over the iterations ({stretches}; paper Figure 7).", evolution_figure(inputs.chain, inputs.robot)))
     figures.append(("constraint_error", "Constraint error E = sum of squared residuals after every accepted iteration.", constraint_error_figure(inputs.chain)))
@@ -153,6 +183,20 @@ def _figure_html(figure: ReportFigure) -> str:
     return f'<figure id="{figure.name}"><img alt="{html.escape(figure.caption)}" src="data:image/png;base64,{data}"><figcaption>{html.escape(figure.caption)}</figcaption></figure>'
 
 
+def _motion_html(inputs: ReportInputs, task: str | None, by_name: dict[str, ReportFigure]) -> str:
+    """One task's motion: the critical actuator, the picture, the peaks and the profiles."""
+    view, prefix, title = (inputs, "", "Motion") if task is None else (task_view(inputs, task), f"{task}_", f"Task {task}")
+    table_id = "peaks" if task is None else f"peaks_{task}"
+    parts = [
+        f"<h2>{html.escape(title)}</h2>",
+        _figure_html(by_name[f"{prefix}critical_actuator"]),
+        _figure_html(by_name[f"{prefix}design_picture"]),
+        _table(table_id, ["actuator", "peak before", "peak after"], peak_rows(view)),
+        *[_figure_html(by_name[prefix + n]) for n in ("actuator_profiles", "actuator_strokes") if prefix + n in by_name],
+    ]
+    return "\n".join(parts)
+
+
 def report_html(inputs: ReportInputs, figures: list[ReportFigure]) -> str:
     main, chain = inputs.main, inputs.chain
     by_name = {f.name: f for f in figures}
@@ -171,14 +215,10 @@ def report_html(inputs: ReportInputs, figures: list[ReportFigure]) -> str:
         "<h2>Comparison (paper Table 2)</h2>",
         "<p>Design parameters in m; peak actuator force in N (N m for servos).</p>",
         _table("comparison", [""] + [c.label for c in columns], design + summary),
-        _figure_html(by_name["critical_actuator"]),
         "<h2>Design before and after</h2>",
         f"<p>Before: the start of {html.escape(str(chain[0].directory))}; after: the end of {html.escape(str(chain[-1].directory))}. Values in m.</p>",
         _table("design", ["parameter", "lower", "upper", "before", "after", "change"], design_rows(inputs)),
-        _figure_html(by_name["design_picture"]),
-        "<h2>Actuators</h2>",
-        _table("peaks", ["actuator", "peak before", "peak after"], peak_rows(inputs)),
-        *[_figure_html(by_name[n]) for n in ("actuator_profiles", "actuator_strokes") if n in by_name],
+        *[_motion_html(inputs, task, by_name) for task in task_names(inputs)],
         "<h2>Iterations</h2>",
         chain_note,
         _figure_html(by_name["evolution"]),

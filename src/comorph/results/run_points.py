@@ -9,9 +9,16 @@ import numpy as np
 
 from comorph import problem_from_spec
 from comorph.errors import ComorphError
+from comorph.problem.multitask import MultiTaskProblem
 from comorph.problem.problem import CoDesignProblem
 from comorph.results.record import load_run
 from comorph.spec import load_spec
+
+
+def task_problems(problem) -> dict[str, CoDesignProblem]:
+    """A run's tasks by name: {"": problem} for a single task, each task of a multi-task run (whose
+    task problems index the shared x, so every per-task tool takes the run's x as it is)."""
+    return dict(problem.task_problems) if isinstance(problem, MultiTaskProblem) else {"": problem}
 
 
 @dataclass(frozen=True)

@@ -1,26 +1,42 @@
-"""Replay a planned motion in MuJoCo physics with the exported MJCF, open loop at the base.
+"""Replay a planned motion in MuJoCo physics with the exported MJCF, open loop, no balance controller.
 
 The controller at every physics step, for the design and motion of one point x:
 
-- reference: a cubic spline (not-a-knot) through the planned joint positions of the frames,
-  differentiated for the reference velocity; the simulation starts on it at t = 0;
-- feed-forward: the optimised actuator forces, interpolated linearly between frames, sent as
-  the controls of the MJCF's motors (through the tendons of linear actuators);
-- feedback: joint-space PD, tau_pd = Kp (q_ref - q) + Kd (qd_ref - qd), added directly as
-  generalised forces through `qfrc_applied` (PD on joints does not map onto linear actuators one
-  to one; applying it in joint space keeps the feedback the same for every design). The gains
-  are the current mass matrix scaled, Kp = w^2 M(q), Kd = 2 zeta w M(q), so the error decays at
-  about the rate w in every direction and pose. (Diagonal gains M_ii w^2 made the arm unstable,
-  an outer joint's effective inertia 1 / (M^-1)_ii being up to 200 times below M_ii here; gains
-  fixed at the first pose's M went unstable at w = 100 rad/s once the optimised arm had moved.)
-  Each step runs mj_step1 (kinematics and M at the current state), sets the controls, then
-  mj_step2, MuJoCo's pattern for a controller that reads the state.
+- reference: the planned q at the frames, interpolated between them (replay_reference: a cubic
+  spline of q, or with contacts inverse kinematics of the interpolated feet so stance feet stay
+  put); the simulation starts on it at t = 0: a floating base at its planned pose and velocity,
+  every four-bar closed (mujoco_state);
+- feed-forward: the optimised actuator forces, interpolated linearly between frames, sent as the
+  controls of the MJCF's motors (on the tendon of a linear actuator, on the crank hinge of a
+  four-bar, so the servo torque reaches the joint through the simulated linkage);
+- feedback: a PD servo on every joint, tau_pd = Kp (q_ref - q) + Kd (qd_ref - qd), with constant
+  gains like a real servo's, acting on the joint directly (PD on joints does not map onto linear
+  actuators or linkages one to one; in joint space the feedback is the same for every design).
+  Kp = w^2 I and Kd = 2 zeta w I per joint, where I is the joint's inertia at the first frame: the
+  diagonal of the joint block of the mass matrix, and for a floating base the inertia with the
+  stance feet held on the ground (the base following the joints), so a stance leg's servo is
+  scaled to the body it carries, not to its own light links. Scaled to the free leg alone (the
+  joint block of M), a rear ankle's servo had 0.5 N·m/rad against about 1 N·m/rad of the body's
+  weight, and the quadruped buckled while standing still. The servo is MuJoCo's joint spring
+  (stiffness Kp, its reference moved to q_ref every step) and joint damping Kd, with Kd qd_ref as
+  an applied force, integrated with MuJoCo's implicitfast integrator, which treats the damping
+  implicitly: explicit PD forces went unstable on the light legs at 1 ms steps. Each step runs
+  mj_step1 (kinematics at the current state), records, then mj_step2.
+- nothing acts on a floating base: it moves only through the feet's contacts with the ground (foot
+  spheres on a plane with the task's friction coefficient), as in the paper's hardware test, which
+  replayed the plan without any balance controller.
 
 The physics step is the largest step not above `max_timestep` that divides the frame interval,
 so every frame falls on a step. The simulated actuator force is the feed-forward plus the PD
 torque mapped to actuator space by least squares on the moment arms R(q) (minimum norm where R
 has a null space); its Pearson correlation with the predicted (interpolated) profile is reported
-per actuator, as the paper's hardware test reported 0.7 for its measured torques.
+per actuator, as the paper's hardware test reported 0.7 for its measured currents. It is high
+partly by construction, since the feed-forward is part of both.
+
+A fall: MuJoCo going unstable, a joint leaving its range, and then for a fixed base a joint falling
+`fall_threshold` behind its reference; for a floating base the base dropping below
+`fall_height_fraction` of its planned height above the ground, or tilting `fall_tilt_deg` away
+from its planned orientation.
 """
 
 from __future__ import annotations
@@ -31,28 +47,41 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from rich.table import Table
-from scipy.interpolate import CubicSpline
 
 from comorph.plan.inverse_kinematics import target_vector
 from comorph.problem.problem import CoDesignProblem
-from comorph.results.mjcf_export import actuator_indices, dof_indices, end_effector_site, mjcf_text
+from comorph.results.mjcf_export import (
+    actuator_indices,
+    contacts_of,
+    end_effector_site,
+    mjcf_text,
+)
+from comorph.results.mujoco_state import MujocoCoordinates, base_rotation, wrap_near
+from comorph.results.replay_reference import reference_motion
 
 JOINT_RANGE_TOLERANCE = 1e-3  # rad: MuJoCo's soft joint limits let a joint sink this far past its range
+# Default physics steps. With contacts the stiff servos of light swing legs need a finer step: on the
+# optimised servo quadruped the mean Pearson r was 0.07 / 0.46 / 0.48 / 0.41 at 1 / 0.25 / 0.1 / 0.05 ms
+# (the initial design's 0.74 / 0.82 / 0.82 / 0.81).
+FREE_TIMESTEP = 1e-3  # s, robots without contacts
+CONTACT_TIMESTEP = 1e-4  # s, robots with contacts
 
 
 @dataclass(frozen=True)
 class SimulationOptions:
-    max_timestep: float = 0.001  # s
+    max_timestep: float | None = None  # s; None: FREE_TIMESTEP, or CONTACT_TIMESTEP with contacts
     natural_frequency: float = 50.0  # rad/s: the PD loop's error decay rate, in every direction
     damping_ratio: float = 1.0
     feed_forward: bool = True  # send the optimised forces; False: PD alone
-    fall_threshold: float = 0.3  # rad: a joint tracking error above this counts as a fall
+    fall_threshold: float = 0.3  # rad: fixed base, a joint tracking error above this counts as a fall
+    fall_height_fraction: float = 0.5  # floating base: below this share of the planned base height is a fall
+    fall_tilt_deg: float = 30.0  # floating base: tilted this far from the planned orientation is a fall
 
 
 @dataclass(frozen=True)
 class SimulationTrace:
-    """Everything recorded at every physics step, in robot joint and actuator order; it ends
-    early if the physics became unstable."""
+    """Everything recorded at every physics step, in comorph's coordinates (base first) and
+    actuator order; it ends early if the physics became unstable."""
 
     times: np.ndarray  # (steps + 1,)
     q: np.ndarray  # (steps + 1, nq) simulated
@@ -61,18 +90,27 @@ class SimulationTrace:
     predicted_force: np.ndarray  # (steps + 1, na) the optimised profile, interpolated
     end_effector: np.ndarray  # (frames, 3 * n_end_effectors) simulated at the frame times (NaN if not reached)
     actuator_lengths: np.ndarray  # (steps + 1, n linear) simulated
+    base_tilt: np.ndarray  # (steps + 1,) rad between simulated and planned base z axes (0 for a fixed base)
+    base_height_ratio: np.ndarray  # (steps + 1,) simulated / planned base height above the ground (1 for a fixed base)
+    loop_gap: np.ndarray  # (steps + 1, n four-bars) m between coupler tip and rocker point in MuJoCo
+    servo_angle_gap: np.ndarray  # (steps + 1, n four-bars) rad: MuJoCo's crank angle - comorph's servo angle of q
 
 
 @dataclass(frozen=True)
 class SimulationReport:
     timestep: float
-    joint_error_rms: float  # rad, over all steps and joints
+    joint_error_rms: float  # rad, over all steps and joints (not the base)
     joint_error_max: float  # rad
     end_effector_error_rms: float  # m, distance to the targets at the frame times
     end_effector_error_max: float  # m
+    base_error_rms: float  # m, base origin against its reference (0 for a fixed base)
+    base_error_max: float  # m
+    base_tilt_max: float  # rad
     fell: bool
     fell_reason: str  # "" when it did not fall
     stroke_violation_max: float  # m by which a linear actuator left [body, body + stroke]
+    loop_gap_max: float  # m: largest opening of a four-bar loop in MuJoCo (0 without four-bars)
+    servo_angle_gap_max: float  # rad: largest |MuJoCo crank angle - comorph servo angle|
     peak_simulated_force: dict[str, float]  # N or N·m per actuator
     peak_predicted_force: dict[str, float]
     correlation: dict[str, float]  # Pearson, simulated vs predicted, per actuator
@@ -84,10 +122,32 @@ class SimulationReport:
         return float(np.mean(values)) if values else float("nan")
 
 
-def pd_gains(mass_matrix: np.ndarray, options: SimulationOptions) -> tuple[np.ndarray, np.ndarray]:
-    """(Kp, Kd), symmetric positive definite like M, so the PD loop is stable for any design."""
+def pd_gains(inertia: np.ndarray, options: SimulationOptions) -> tuple[np.ndarray, np.ndarray]:
+    """(Kp, Kd) per joint from the inertia each joint's servo moves."""
     w = options.natural_frequency
-    return w**2 * mass_matrix, 2.0 * options.damping_ratio * w * mass_matrix
+    return w**2 * inertia, 2.0 * options.damping_ratio * w * inertia
+
+
+def servo_inertia(model: mujoco.MjModel, coordinates: MujocoCoordinates, q: np.ndarray, stance_feet: list[str]) -> np.ndarray:
+    """Each joint's inertia at pose q: the diagonal of the joints' mass matrix, with a floating
+    base following the joints so that the `stance_feet` stay where they are,
+    v_base = -pinv(J_base) J_joints v_joints (least squares when the feet do not fix the base)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = coordinates.qpos(q)
+    mujoco.mj_forward(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    joint_dof = coordinates.joint_dof
+    N = np.zeros((model.nv, len(joint_dof)))  # joint velocities -> MuJoCo velocities
+    N[joint_dof, np.arange(len(joint_dof))] = 1.0
+    if coordinates.free_dof is not None and stance_feet:
+        base_dof = np.arange(coordinates.free_dof, coordinates.free_dof + 6)
+        jacobian = np.zeros((3 * len(stance_feet), model.nv))
+        for k, foot in enumerate(stance_feet):
+            site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector_site(foot))
+            mujoco.mj_jacSite(model, data, jacobian[3 * k : 3 * k + 3], None, site)
+        N[base_dof] = -np.linalg.pinv(jacobian[:, base_dof]) @ jacobian[:, joint_dof]
+    return np.diag(N.T @ mass_matrix @ N).copy()
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
@@ -101,73 +161,102 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
     """Replay x's motion on x's design in MuJoCo and measure how well it is tracked."""
     robot, plan, layout = problem.robot, problem.plan, problem.layout
     design = layout.design(x)
-    substeps = math.ceil(plan.dt / options.max_timestep - 1e-9)
+    max_timestep = options.max_timestep or (CONTACT_TIMESTEP if plan.contacts else FREE_TIMESTEP)
+    substeps = math.ceil(plan.dt / max_timestep - 1e-9)
     timestep = plan.dt / substeps
-    model = mujoco.MjModel.from_xml_string(mjcf_text(robot, design, timestep))
+    contacts = contacts_of(problem, x)
+    model = mujoco.MjModel.from_xml_string(mjcf_text(robot, design, timestep, contacts))
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST  # damping implicit: stiff servos on light links
     data = mujoco.MjData(model)
-    dof, act = dof_indices(model, robot), actuator_indices(model, robot)
+    coordinates = MujocoCoordinates(model, robot, design)
+    act, joint_dof = actuator_indices(model, robot), coordinates.joint_dof
+    joints = np.arange(robot.n_base, robot.nq)
     sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector_site(n)) for n in robot.end_effector_names]
 
     steps = substeps * (plan.frames - 1)
     times = np.arange(steps + 1) * timestep
-    spline = CubicSpline(plan.times, layout.q(x), axis=0)
-    q_reference, qd_reference = spline(times), spline(times, 1)
+    q_reference, qd_reference = reference_motion(problem, x, times)
     tau = layout.tau(x)
     predicted = np.column_stack([np.interp(times, plan.times, tau[:, k]) for k in range(robot.na)])
     feed_forward = predicted if options.feed_forward else np.zeros_like(predicted)
 
-    data.qpos[dof], data.qvel[dof] = q_reference[0], qd_reference[0]
-    mass_matrix = np.zeros((model.nv, model.nv))
+    stance = [foot for foot, on in zip(plan.contact_names, plan.stance()[0]) if on]
+    kp, kd = pd_gains(servo_inertia(model, coordinates, q_reference[0], stance), options)
+    joint_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.joint_names]
+    model.jnt_stiffness[joint_ids] = kp
+    model.dof_damping[joint_dof] = kd
+    data.qpos[:] = coordinates.qpos(q_reference[0])
+    data.qvel[:] = coordinates.qvel(q_reference[0], qd_reference[0])
 
+    n_fourbars = len(robot.fourbar_indices)
     q = np.empty((steps + 1, robot.nq))
-    pd_torque = np.empty((steps + 1, robot.nv))
+    pd_torque = np.empty((steps + 1, len(joints)))
+    crank = np.empty((steps + 1, n_fourbars))
+    loop_gap = np.empty((steps + 1, n_fourbars))
     end_effector = np.full((plan.frames, 3 * len(sites)), np.nan)
-    unstable_at = None
+    stopped = ""  # why the replay ended early, if it did
     for n in range(steps + 1):
-        mujoco.mj_step1(model, data)  # positions, velocities, M at the current state
-        q[n] = data.qpos[dof]
-        mujoco.mj_fullM(model, data, mass_matrix)
-        kp, kd = pd_gains(mass_matrix[np.ix_(dof, dof)], options)
-        pd_torque[n] = kp @ (q_reference[n] - q[n]) + kd @ (qd_reference[n] - data.qvel[dof])
+        # The servos: springs towards q_ref (MuJoCo's passive forces, computed in mj_step1),
+        # damping towards qd_ref (the damping's -Kd qd is MuJoCo's, the Kd qd_ref an applied force).
+        model.qpos_spring[coordinates.joint_qpos] = q_reference[n, joints]
+        data.qfrc_applied[joint_dof] = kd * qd_reference[n, joints]
+        data.ctrl[act] = feed_forward[n]
+        mujoco.mj_step1(model, data)  # kinematics and passive forces at the current state
+        q[n] = coordinates.q(data.qpos, q_reference[n])
+        crank[n] = data.qpos[coordinates.crank_qpos]
+        loop_gap[n] = coordinates.loop_gaps(data)
+        pd_torque[n] = kp * (q_reference[n, joints] - q[n, joints]) + kd * (qd_reference[n, joints] - data.qvel[joint_dof])
         if n % substeps == 0:  # a frame time
             end_effector[n // substeps] = np.concatenate([data.site_xpos[s] for s in sites]) if sites else []
         if n == steps:
             break
-        data.qfrc_applied[dof] = pd_torque[n]
-        data.ctrl[act] = feed_forward[n]
         mujoco.mj_step2(model, data)
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:  # MuJoCo reset the state: stop here
-            unstable_at = n
+            stopped = f"the simulation became unstable at t = {times[n]:.3f} s"
             break
-    done = (steps if unstable_at is None else unstable_at) + 1  # steps recorded
+    done = n + 1  # steps recorded
 
+    moment_arms = robot.moment_arms.map(done)(q[:done].T, design).full().reshape(robot.nv, done, robot.na)
+    closed = np.isfinite(moment_arms).all(axis=(0, 2))  # a four-bar has no closure past its toggle
+    if not closed.all():
+        done = int(np.argmin(closed))
+        stopped = f"a four-bar linkage reached a pose where comorph's loop cannot close at t = {times[done]:.3f} s"
+        moment_arms = moment_arms[:, :done]
     q, pd_torque = q[:done], pd_torque[:done]
-    moment_arms = robot.moment_arms.map(done)(q.T, design).full().reshape(robot.nv, done, robot.na)
     simulated = feed_forward[:done].copy()
     for n in range(done):
-        simulated[n] += np.linalg.lstsq(moment_arms[:, n, :], pd_torque[n], rcond=None)[0]
+        simulated[n] += np.linalg.lstsq(moment_arms[joints, n, :], pd_torque[n], rcond=None)[0]
     lengths = robot.actuator_lengths.map(done)(q.T, design).full().T
-    trace = SimulationTrace(times[:done], q, q_reference[:done], simulated, predicted[:done], end_effector, lengths)
-    return _report(problem, options, timestep, trace, layout.kappa(x), unstable=unstable_at is not None)
+    servo_gap = np.zeros((done, n_fourbars))
+    if n_fourbars:
+        servo = robot.servo_angles.map(done)(q.T, design).full().T
+        servo_gap = wrap_near(crank[:done], servo) - servo
+    tilt, height_ratio = _base_posture(robot, q, q_reference[:done], 0.0 if contacts is None else contacts.ground_height)
+    trace = SimulationTrace(times[:done], q, q_reference[:done], simulated, predicted[:done], end_effector, lengths, tilt, height_ratio, loop_gap[:done], servo_gap)
+    return _report(problem, options, timestep, trace, layout.kappa(x), stopped)
 
 
-def _report(problem: CoDesignProblem, options: SimulationOptions, timestep: float, trace: SimulationTrace, kappa: np.ndarray, unstable: bool) -> SimulationReport:
+def _base_posture(robot, q: np.ndarray, q_reference: np.ndarray, ground: float) -> tuple[np.ndarray, np.ndarray]:
+    """(tilt, height ratio) of a floating base at every step: the angle between its simulated and
+    planned z axes, and its height above the ground over the planned one."""
+    if not robot.floating:
+        return np.zeros(len(q)), np.ones(len(q))
+    tilt = np.empty(len(q))
+    for n, (sim, ref) in enumerate(zip(q, q_reference)):
+        cosine = base_rotation(*sim[3:6])[:, 2] @ base_rotation(*ref[3:6])[:, 2]
+        tilt[n] = math.acos(min(1.0, max(-1.0, cosine)))
+    return tilt, (q[:, 2] - ground) / (q_reference[:, 2] - ground)
+
+
+def _report(problem: CoDesignProblem, options: SimulationOptions, timestep: float, trace: SimulationTrace, kappa: np.ndarray, stopped: str) -> SimulationReport:
     robot = problem.robot
-    joint_error = np.abs(trace.q - trace.q_reference)
+    joints = slice(robot.n_base, robot.nq)
+    joint_error = np.abs(trace.q[:, joints] - trace.q_reference[:, joints])
+    base_error = np.linalg.norm(trace.q[:, :3] - trace.q_reference[:, :3], axis=1) if robot.floating else np.zeros(len(trace.q))
     targets = target_vector(robot, problem.plan) * np.tile(kappa, len(robot.end_effector_names))  # the plan as scaled
     reached = ~np.isnan(trace.end_effector[:, 0]) if trace.end_effector.size else np.zeros(0, bool)  # frames simulated
     distances = np.linalg.norm((trace.end_effector - targets)[reached].reshape(int(reached.sum()), -1, 3), axis=2)
-    below = trace.q < robot.joint_lower - JOINT_RANGE_TOLERANCE
-    above = trace.q > robot.joint_upper + JOINT_RANGE_TOLERANCE
-    reason = ""
-    if unstable:
-        reason = f"the simulation became unstable at t = {trace.times[-1]:.3f} s"
-    elif below.any() or above.any():
-        step, joint = np.argwhere(below | above)[0]
-        reason = f"{robot.joint_names[joint]} left its range at t = {trace.times[step]:.3f} s"
-    elif joint_error.max() > options.fall_threshold:
-        step, joint = np.unravel_index(np.argmax(joint_error > options.fall_threshold), joint_error.shape)
-        reason = f"{robot.joint_names[joint]} fell {options.fall_threshold} rad behind at t = {trace.times[step]:.3f} s"
+    reason = stopped or _fall_reason(robot, options, trace, joint_error)
     linear = [robot.actuators[k] for k in robot.linear_actuator_indices]
     lower = np.array([a.length_lower for a in linear])
     upper = np.array([a.length_upper for a in linear])
@@ -179,9 +268,14 @@ def _report(problem: CoDesignProblem, options: SimulationOptions, timestep: floa
         joint_error_max=float(joint_error.max()),
         end_effector_error_rms=float(np.sqrt(np.mean(distances**2))) if distances.size else 0.0,
         end_effector_error_max=float(distances.max(initial=0.0)),
+        base_error_rms=float(np.sqrt(np.mean(base_error**2))),
+        base_error_max=float(base_error.max()),
+        base_tilt_max=float(trace.base_tilt.max()),
         fell=bool(reason),
         fell_reason=reason,
         stroke_violation_max=float(max(stroke, 0.0)),
+        loop_gap_max=float(trace.loop_gap.max(initial=0.0)),
+        servo_angle_gap_max=float(np.abs(trace.servo_angle_gap).max(initial=0.0)),
         peak_simulated_force={n: float(np.abs(trace.simulated_force[:, k]).max()) for k, n in enumerate(names)},
         peak_predicted_force={n: float(np.abs(trace.predicted_force[:, k]).max()) for k, n in enumerate(names)},
         correlation={n: pearson(trace.simulated_force[:, k], trace.predicted_force[:, k]) for k, n in enumerate(names)},
@@ -189,10 +283,30 @@ def _report(problem: CoDesignProblem, options: SimulationOptions, timestep: floa
     )
 
 
-def simulation_table(name: str, reports: dict[str, SimulationReport], options: SimulationOptions) -> Table:
+def _fall_reason(robot, options: SimulationOptions, trace: SimulationTrace, joint_error: np.ndarray) -> str:
+    """The first of the fall criteria the replay met (see the module docstring), or ""."""
+    outside = (trace.q < robot.joint_lower - JOINT_RANGE_TOLERANCE) | (trace.q > robot.joint_upper + JOINT_RANGE_TOLERANCE)
+    if outside.any():
+        step, coordinate = np.argwhere(outside)[0]
+        return f"{robot.coordinate_names[coordinate]} left its range at t = {trace.times[step]:.3f} s"
+    if robot.floating:
+        low = trace.base_height_ratio < options.fall_height_fraction
+        if low.any():
+            return f"the base dropped below {options.fall_height_fraction:g} of its planned height at t = {trace.times[np.argmax(low)]:.3f} s"
+        tilted = trace.base_tilt > math.radians(options.fall_tilt_deg)
+        if tilted.any():
+            return f"the base tilted more than {options.fall_tilt_deg:g} degrees at t = {trace.times[np.argmax(tilted)]:.3f} s"
+        return ""
+    if joint_error.max() > options.fall_threshold:
+        step, joint = np.unravel_index(np.argmax(joint_error > options.fall_threshold), joint_error.shape)
+        return f"{robot.joint_names[joint]} fell {options.fall_threshold} rad behind at t = {trace.times[step]:.3f} s"
+    return ""
+
+
+def simulation_table(name: str, reports: dict[str, SimulationReport], options: SimulationOptions, floating: bool = False, fourbars: bool = False) -> Table:
     """One column per replayed point ("initial", "final"): tracking, falls, peaks and correlation."""
     feed = "optimised forces as feed-forward" if options.feed_forward else "no feed-forward"
-    table = Table(title=f"{name}: MuJoCo replay, PD at {options.natural_frequency:g} rad/s + {feed}")
+    table = Table(title=f"{name}: MuJoCo replay, PD at {options.natural_frequency:g} rad/s + {feed}, no balance control")
     table.add_column("", style="bold")
     for label in reports:
         table.add_column(label, justify="right")
@@ -204,11 +318,18 @@ def simulation_table(name: str, reports: dict[str, SimulationReport], options: S
     row("physics step (ms)", lambda r: f"{1e3 * r.timestep:.4g}")
     row("joint error RMS / max (mrad)", lambda r: f"{1e3 * r.joint_error_rms:.3g} / {1e3 * r.joint_error_max:.3g}")
     row("end-effector error at frames RMS / max (mm)", lambda r: f"{1e3 * r.end_effector_error_rms:.3g} / {1e3 * r.end_effector_error_max:.3g}")
+    if floating:
+        row("base position error RMS / max (mm)", lambda r: f"{1e3 * r.base_error_rms:.3g} / {1e3 * r.base_error_max:.3g}")
+        row("base tilt max (deg)", lambda r: f"{math.degrees(r.base_tilt_max):.3g}")
+    if fourbars:
+        row("four-bar loop gap max (mm)", lambda r: f"{1e3 * r.loop_gap_max:.3g}")
+        row("crank vs comorph servo angle max (mrad)", lambda r: f"{1e3 * r.servo_angle_gap_max:.3g}")
     row("fell", lambda r: f"yes: {r.fell_reason}" if r.fell else "no")
     row("stroke exceeded by (mm)", lambda r: f"{1e3 * r.stroke_violation_max:.3g}")
     table.add_section()
+    row("peak over all actuators simulated / predicted", lambda r: f"{max(r.peak_simulated_force.values()):.3g} / {max(r.peak_predicted_force.values()):.3g}")
     for actuator in columns[0].peak_simulated_force:
-        row(f"{actuator} peak simulated / predicted", lambda r, a=actuator: f"{r.peak_simulated_force[a]:.1f} / {r.peak_predicted_force[a]:.1f}")
+        row(f"{actuator} peak simulated / predicted", lambda r, a=actuator: f"{r.peak_simulated_force[a]:.3g} / {r.peak_predicted_force[a]:.3g}")
     table.add_section()
     for actuator in columns[0].correlation:
         row(f"{actuator} Pearson r", lambda r, a=actuator: f"{r.correlation[a]:.3f}")

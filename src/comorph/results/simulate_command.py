@@ -15,19 +15,26 @@ def register(app: typer.Typer) -> None:
     def simulate_command(
         run: Path = typer.Argument(..., metavar="RUN", help="Run directory (the --out of comorph optimize)."),
         frequency: float = typer.Option(50.0, "--pd-frequency", min=0.1, help="Natural frequency of the PD loop (rad/s)."),
-        timestep: float = typer.Option(0.001, "--max-timestep", min=1e-5, help="Largest physics step (s); it is shrunk so frames fall on steps."),
+        timestep: float | None = typer.Option(None, "--max-timestep", min=1e-5, help="Largest physics step (s); it is shrunk so frames fall on steps. Default: 1 ms, 0.1 ms with contacts."),
         no_feed_forward: bool = typer.Option(False, "--no-feed-forward", help="PD tracking alone, without the optimised forces."),
     ) -> None:
-        """Replay the motion in MuJoCo physics: PD tracking plus the optimised forces as feed-forward."""
+        """Replay the motion in MuJoCo physics: PD servos on the joints plus the optimised forces as feed-forward, no balance control."""
         from comorph.cli import _fail, console
         from comorph.errors import ComorphError
-        from comorph.results.run_points import load_run_points
-        from comorph.results.simulate import SimulationOptions, simulate, simulation_table
+        from comorph.results.run_points import load_run_points, task_problems
+        from comorph.results.simulate import (
+            SimulationOptions,
+            simulate,
+            simulation_table,
+        )
 
         options = SimulationOptions(max_timestep=timestep, natural_frequency=frequency, feed_forward=not no_feed_forward)
         try:
             points = load_run_points(run)
-            reports = {label: simulate(points.problem, x, options) for label, x in points.points.items()}
+            robot = points.problem.robot
+            for name, task in task_problems(points.problem).items():
+                reports = {label: simulate(task, x, options) for label, x in points.points.items()}
+                title = robot.spec.name + (f" ({name})" if name else "")
+                console.print(simulation_table(title, reports, options, floating=robot.floating, fourbars=bool(robot.fourbar_indices)))
         except ComorphError as error:
             _fail(str(error))
-        console.print(simulation_table(points.problem.robot.spec.name, reports, options))

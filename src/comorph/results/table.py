@@ -48,12 +48,18 @@ def comparison_rows(runs: list[dict]) -> tuple[list[ComparisonColumn], list[Comp
     design = [ComparisonRow(name, [float(c.point["design"].get(name, float("nan"))) for c in columns], ".4f") for name in runs[0]["initial"]["design"]]
     summary = [
         ComparisonRow("peak actuator force (N, or N m for servos)", [float(c.point["peak_actuator_force"]) for c in columns], ".4g"),
-        ComparisonRow("critical actuator", [f"{c.point['peak_actuator']} @ frame {c.point['peak_frame']}" for c in columns]),
+        ComparisonRow("critical actuator", [_critical(c.point) for c in columns]),
+        *[ComparisonRow(f"peak, task {task}", [float(c.point["peak_per_task"][task]) for c in columns], ".4g") for task in runs[0]["initial"].get("peak_per_task", {})],
         ComparisonRow("constraint error E", [float(c.point["constraint_error"]) for c in columns], ".1e"),
         ComparisonRow("total mass (kg)", [float(c.point["total_mass"]) for c in columns], ".3f"),
         ComparisonRow("iterations", [None if c.run is None else int(c.run["iterations"]) for c in columns]),
     ]
     return columns, design, summary
+
+
+def _critical(point: dict) -> str:
+    task = f"{point['peak_task']} " if "peak_task" in point else ""
+    return f"{point['peak_actuator']} @ {task}frame {point['peak_frame']}"
 
 
 def comparison_table(runs: list[dict]) -> Table:

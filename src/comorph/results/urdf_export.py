@@ -1,11 +1,18 @@
 """URDF of one design: box links with their exact inertia, revolute joints with limits, actuators.
 
-Link frames are comorph's: the joint origin in the parent frame with no fixed rotation, so every
-`<origin rpy>` is zero; the inertial block is the box plus the payloads that link holds, about
+Link frames are comorph's: the joint origin in the parent frame, turned by the joint's fixed
+`rpy_deg` (URDF's own `<origin rpy>` convention); the inertial block is the box plus the payloads that link holds, about
 their common centre of mass. A rotary actuator becomes a standard `<transmission>`. URDF has
 no element for a linear actuator between two links, so each is written as a
 `<comorph:linear_actuator>` block (namespace `urn:comorph`) that URDF parsers ignore, and so
 is the gravity vector (`<comorph:gravity>`), which URDF cannot carry either.
+
+A four-bar is a `<comorph:fourbar>` block (servo and rocker points, crank and coupler lengths,
+branch, servo range, the loop plane); its driven joint is an ordinary revolute joint with its
+limits and no transmission, since the servo turns the crank, not the joint. A floating base is
+the root link with its box inertia and base payloads; URDF has no floating joint, a floating root
+is how it says so (Pinocchio: `buildModelFromXML(text, pin.JointModelFreeFlyer())`), and a
+`<comorph:floating_base>` element names the link and comorph's six base coordinates.
 """
 
 from __future__ import annotations
@@ -18,7 +25,13 @@ import numpy as np
 
 from comorph.model.robot import Robot
 from comorph.problem.problem import CoDesignProblem
-from comorph.results.design_bodies import DesignBodies, LinearActuatorBody, design_bodies
+from comorph.results.design_bodies import (
+    DesignBodies,
+    FourBarBody,
+    LinearActuatorBody,
+    RotaryActuatorBody,
+    design_bodies,
+)
 
 COMORPH_NAMESPACE = "urn:comorph"
 
@@ -36,8 +49,8 @@ def motion_ratings(problem: CoDesignProblem, x: np.ndarray) -> JointRatings:
     robot, frames = problem.robot, problem.plan.frames
     q, qd, _ = problem.equation_of_motion.motion_derivatives(x)
     moment_arms = robot.moment_arms.map(frames)(q.T, problem.layout.design(x)).full().reshape(robot.nv, frames, robot.na)
-    torque = np.einsum("vfa,fa->fv", moment_arms, problem.layout.tau(x))
-    return JointRatings(np.abs(torque).max(axis=0), np.abs(qd).max(axis=0))
+    torque = np.einsum("vfa,fa->fv", moment_arms, problem.layout.tau(x))[:, robot.n_base :]  # joints only, not the base
+    return JointRatings(np.abs(torque).max(axis=0), np.abs(qd[:, robot.n_base :]).max(axis=0))
 
 
 def number(value: float) -> str:
@@ -58,26 +71,25 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
     root.append(ET.Comment(" written by comorph: SI units, link frames at their joints, boxes along local x "))
     # URDF has no gravity; a simulator must set this vector itself (Pinocchio: model.gravity).
     ET.SubElement(root, f"{{{COMORPH_NAMESPACE}}}gravity", {"xyz": vector(bodies.gravity)})
-    ET.SubElement(root, "link", {"name": bodies.base})
+    base = ET.SubElement(root, "link", {"name": bodies.base})
+    if bodies.floating_base is not None:
+        body = bodies.floating_base
+        root.insert(list(root).index(base), ET.Comment(
+            " Floating base: the root link moves freely (load it with a free-flyer root joint). comorph's base"
+            " coordinates are x, y, z of the link frame in world, then yaw, pitch, roll with R = Rz Ry Rx. "
+        ))
+        ET.SubElement(root, f"{{{COMORPH_NAMESPACE}}}floating_base", {"link": body.name, "coordinates": "x y z yaw pitch roll", "rotation": "Rz(yaw) Ry(pitch) Rx(roll)"})
+        _append_inertial(base, body.mass, body.com, body.inertia_com)
+        _append_box(base, np.zeros(3), [body.length, body.width, body.height])
     for link in bodies.links:
         element = ET.SubElement(root, "link", {"name": link.name})
-        inertial = ET.SubElement(element, "inertial")
-        ET.SubElement(inertial, "origin", {"xyz": vector(link.com), "rpy": "0 0 0"})
-        ET.SubElement(inertial, "mass", {"value": number(link.mass)})
-        inertia = link.inertia_com
-        # URDF's ixy, ixz, iyz are the tensor's off-diagonal entries (not products of inertia).
-        entries = {"ixx": inertia[0, 0], "ixy": inertia[0, 1], "ixz": inertia[0, 2], "iyy": inertia[1, 1], "iyz": inertia[1, 2], "izz": inertia[2, 2]}
-        ET.SubElement(inertial, "inertia", {k: number(v) for k, v in entries.items()})
-        for tag in ("visual", "collision"):
-            shape = ET.SubElement(element, tag)
-            ET.SubElement(shape, "origin", {"xyz": vector([link.length / 2, 0.0, 0.0]), "rpy": "0 0 0"})
-            geometry = ET.SubElement(shape, "geometry")
-            ET.SubElement(geometry, "box", {"size": vector([link.length, link.width, link.height])})
+        _append_inertial(element, link.mass, link.com, link.inertia_com)
+        _append_box(element, [link.length / 2, 0.0, 0.0], [link.length, link.width, link.height])
     for i, link in enumerate(bodies.links):
         joint = ET.SubElement(root, "joint", {"name": link.joint_name, "type": "revolute"})
         ET.SubElement(joint, "parent", {"link": link.parent})
         ET.SubElement(joint, "child", {"link": link.name})
-        ET.SubElement(joint, "origin", {"xyz": vector(link.joint_origin), "rpy": "0 0 0"})
+        ET.SubElement(joint, "origin", {"xyz": vector(link.joint_origin), "rpy": vector(link.joint_rpy)})
         ET.SubElement(joint, "axis", {"xyz": vector(link.joint_axis)})
         effort = 0.0 if ratings is None else ratings.effort[i]
         velocity = 0.0 if ratings is None else ratings.velocity[i]
@@ -88,10 +100,28 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+def _append_inertial(element: ET.Element, mass: float, com, inertia: np.ndarray) -> None:
+    inertial = ET.SubElement(element, "inertial")
+    ET.SubElement(inertial, "origin", {"xyz": vector(com), "rpy": "0 0 0"})
+    ET.SubElement(inertial, "mass", {"value": number(mass)})
+    # URDF's ixy, ixz, iyz are the tensor's off-diagonal entries (not products of inertia).
+    entries = {"ixx": inertia[0, 0], "ixy": inertia[0, 1], "ixz": inertia[0, 2], "iyy": inertia[1, 1], "iyz": inertia[1, 2], "izz": inertia[2, 2]}
+    ET.SubElement(inertial, "inertia", {k: number(v) for k, v in entries.items()})
+
+
+def _append_box(element: ET.Element, centre, size) -> None:
+    for tag in ("visual", "collision"):
+        shape = ET.SubElement(element, tag)
+        ET.SubElement(shape, "origin", {"xyz": vector(centre), "rpy": "0 0 0"})
+        geometry = ET.SubElement(shape, "geometry")
+        ET.SubElement(geometry, "box", {"size": vector(size)})
+
+
 def _append_actuators(root: ET.Element, bodies: DesignBodies) -> None:
     linear = [a for a in bodies.actuators if isinstance(a, LinearActuatorBody)]
+    fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
     for act in bodies.actuators:
-        if isinstance(act, LinearActuatorBody):
+        if not isinstance(act, RotaryActuatorBody):
             continue
         transmission = ET.SubElement(root, "transmission", {"name": f"{act.name}_transmission"})
         ET.SubElement(transmission, "type").text = "transmission_interface/SimpleTransmission"
@@ -99,6 +129,8 @@ def _append_actuators(root: ET.Element, bodies: DesignBodies) -> None:
         ET.SubElement(joint, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
         actuator = ET.SubElement(transmission, "actuator", {"name": act.name})
         ET.SubElement(actuator, "mechanicalReduction").text = "1"
+    if fourbars:
+        _append_fourbars(root, fourbars)
     if not linear:
         return
     root.append(ET.Comment(
@@ -109,6 +141,24 @@ def _append_actuators(root: ET.Element, bodies: DesignBodies) -> None:
     for act in linear:
         element = ET.SubElement(root, f"{{{COMORPH_NAMESPACE}}}linear_actuator", {"name": act.name, "body_length": number(act.body_length), "stroke": number(act.stroke)})
         for tag, end in (("attach_from", act.attach_from), ("attach_to", act.attach_to)):
+            ET.SubElement(element, f"{{{COMORPH_NAMESPACE}}}{tag}", {"link": end.link, "xyz": vector(end.position)})
+
+
+def _append_fourbars(root: ET.Element, fourbars: list[FourBarBody]) -> None:
+    root.append(ET.Comment(
+        " Four-bar linkages: URDF cannot express a closed loop. The servo (on the joint's parent link) turns a"
+        " massless crank of crank_length; a massless coupler of coupler_length joins the crank tip to the rocker"
+        " point on the joint's child link. The loop lies in the plane normal to axis (parent link frame); the servo"
+        " angle is measured about axis from plane_u; branch (+1 or -1) picks the assembly; angles in rad. "
+    ))
+    for act in fourbars:
+        attributes = {
+            "name": act.name, "joint": act.joint_name, "crank_length": number(act.crank_length), "coupler_length": number(act.coupler_length),
+            "branch": str(act.branch), "axis": vector(act.axis), "plane_u": vector(act.plane_u),
+            "servo_lower": number(act.servo_lower), "servo_upper": number(act.servo_upper), "toggle_margin": number(act.toggle_margin),
+        }
+        element = ET.SubElement(root, f"{{{COMORPH_NAMESPACE}}}fourbar", attributes)
+        for tag, end in (("servo", act.servo), ("rocker", act.rocker)):
             ET.SubElement(element, f"{{{COMORPH_NAMESPACE}}}{tag}", {"link": end.link, "xyz": vector(end.position)})
 
 

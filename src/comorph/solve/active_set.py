@@ -4,7 +4,12 @@
 
 The KKT matrix of the equalities, K = [[I, A'], [A, -delta I]], is factorised once (sparse LU;
 delta regularises dependent rows of A, such as a planar leg's sideways foot row on a planned
-base, and iterative refinement against delta = 0 removes its error). Inequalities of the
+base, and iterative refinement against delta = 0 removes its error). K is symmetric
+quasi-definite, so it factorises without pivoting in a symmetric fill-reducing order: on the
+Tetrabot both-gaits problem that is 3.4x faster to factorise and 4x faster to solve than
+SuperLU's default partial pivoting (benchmarks/qp_solvers.py); if that fails, pivoting is used.
+The factorisation depends only on A and G, so one serves every solve of an iteration (the
+halved retries too). Inequalities of the
 working set are treated as equalities by bordering K with their rows, through a small dense
 Schur complement, so a pass costs one solve per new row instead of a new factorisation. Each
 pass adds the most violated inequality or drops one whose multiplier has the wrong sign; in an
@@ -24,6 +29,17 @@ REFINEMENT_STEPS = 5
 FEASIBILITY_TOLERANCE = 1e-9
 
 
+def _factorize(K: sp.csc_matrix):
+    """LU of the quasi-definite K: symmetric order without pivoting, else SuperLU's pivoting."""
+    try:
+        lu = spl.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+        if np.all(np.isfinite(lu.solve(np.ones(K.shape[0])))):
+            return lu
+    except RuntimeError:  # a zero pivot in that order
+        pass
+    return spl.splu(K)
+
+
 class _BorderedKKT:
     """Solves [[K, B], [B', -delta I]] [y; mu] = [r; s] with K factorised once, B = [G_W'; 0]."""
 
@@ -32,64 +48,148 @@ class _BorderedKKT:
         self.n, self.G = n, G
         identity = sp.identity(n, format="csc")
         self.K = sp.bmat([[identity, A.T], [A, None]], format="csc")
-        self.lu = spl.splu(sp.bmat([[identity, A.T], [A, -REGULARIZATION * sp.identity(m)]], format="csc"))
-        self.columns: dict[int, np.ndarray] = {}  # K^-1 B for each inequality row ever bordered
+        self.lu = _factorize(sp.bmat([[identity, A.T], [A, -REGULARIZATION * sp.identity(m)]], format="csc"))
+        # Every inequality row ever bordered, in the order first seen: its dense row of G, its
+        # column K^-1 [g; 0], and the Gram matrix of rows times columns, grown by one row and
+        # column each time, so a pass costs O(w n) rather than O(w^2 n) for w working rows.
+        self.position: dict[int, int] = {}
+        self.count = 0
+        self.rows = np.zeros((8, n))  # grown by doubling: appending stays O(new rows)
+        self.columns = np.zeros((self.K.shape[0], 8))
+        self.gram = np.zeros((8, 8))
 
-    def _border(self, row: int) -> np.ndarray:
-        if row not in self.columns:
-            b = np.zeros(self.K.shape[0])
-            b[: self.n] = self.G[row].toarray().ravel()
-            self.columns[row] = self.lu.solve(b)
-        return self.columns[row]
+    def _grow(self, needed: int) -> None:
+        capacity = self.rows.shape[0]
+        if needed <= capacity:
+            return
+        capacity = max(needed, 2 * capacity)
+        rows, columns, gram = np.zeros((capacity, self.n)), np.zeros((self.K.shape[0], capacity)), np.zeros((capacity, capacity))
+        c = self.count
+        rows[:c], columns[:, :c], gram[:c, :c] = self.rows[:c], self.columns[:, :c], self.gram[:c, :c]
+        self.rows, self.columns, self.gram = rows, columns, gram
 
-    def _solve_regularized(self, working: list[int], r: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        y0 = self.lu.solve(r)
+    def _positions(self, working: list[int]) -> np.ndarray:
+        new = [k for k in dict.fromkeys(working) if k not in self.position]
+        if new:
+            rows = self.G[new].toarray()
+            right = np.zeros((self.K.shape[0], len(new)))
+            right[: self.n] = rows.T
+            columns = self.lu.solve(right)
+            old, end = self.count, self.count + len(new)
+            self._grow(end)
+            self.rows[old:end], self.columns[:, old:end] = rows, columns
+            self.gram[:end, old:end] = self.rows[:end] @ columns[: self.n]
+            self.gram[old:end, :old] = rows @ self.columns[: self.n, :old]
+            for j, k in enumerate(new):
+                self.position[k] = old + j
+            self.count = end
+        return np.array([self.position[k] for k in working], dtype=int)
+
+    def _working_rows(self, working: list[int]) -> np.ndarray:
+        return self.rows[self._positions(working)]
+
+    def _solve_regularized(self, working: list[int], r: np.ndarray, s: np.ndarray, y0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        y0 = self.lu.solve(r) if y0 is None else y0
         if not working:
             return y0, np.zeros(0)
-        Z = np.column_stack([self._border(k) for k in working])
-        B = self.G[working].toarray()  # (w, n): B' y picks the u part
-        schur = B @ Z[: self.n] + REGULARIZATION * np.eye(len(working))
+        index = self._positions(working)
+        Z = self.columns[:, index]
+        B = self.rows[index]  # (w, n): B' y picks the u part
+        schur = self.gram[np.ix_(index, index)] + REGULARIZATION * np.eye(len(working))
         mu = np.linalg.solve(schur, B @ y0[: self.n] - s)
         return y0 - Z @ mu, mu
 
-    def solve(self, working: list[int], b: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u, multipliers of the working rows) for the equalities plus the working rows."""
+    def solve(self, working: list[int], b: np.ndarray, h: np.ndarray, y0: np.ndarray | None = None, refine: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """(u, multipliers of the working rows) for the equalities plus the working rows; y0 is
+        K^-1 [0; b] if the caller has it (it is the same for every working set). Unrefined, the
+        answer carries the regularisation's error (relative 1e-10): enough to pick the next row."""
         r = np.concatenate([np.zeros(self.n), b])
         s = h[working]
-        y, mu = self._solve_regularized(working, r, s)
-        B = self.G[working] if working else None
-        for _ in range(REFINEMENT_STEPS):  # against the unregularised system
+        y, mu = self._solve_regularized(working, r, s, y0)
+        B = self._working_rows(working) if working else None
+        size = 1.0 + max(np.abs(r).max(initial=0.0), np.abs(s).max(initial=0.0))
+        for _ in range(REFINEMENT_STEPS if refine else 0):  # against the unregularised system
             residual_r = r - self.K @ y
             if working:
                 residual_r[: self.n] -= B.T @ mu
                 residual_s = s - B @ y[: self.n]
             else:
                 residual_s = np.zeros(0)
+            if max(np.abs(residual_r).max(initial=0.0), np.abs(residual_s).max(initial=0.0)) <= 1e-14 * size:
+                break  # refined to rounding: more steps change nothing
             dy, dmu = self._solve_regularized(working, residual_r, residual_s)
             y, mu = y + dy, mu + dmu
         return y[: self.n], mu
 
+    def initial(self, b: np.ndarray) -> np.ndarray:
+        return self.lu.solve(np.concatenate([np.zeros(self.n), b]))
 
-def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np.ndarray, max_passes: int = 30) -> np.ndarray | None:
-    """u solving the QP, or None when the working set did not settle (use a general QP solver)."""
-    G = sp.csr_matrix(G)
-    try:
-        kkt = _BorderedKKT(sp.csc_matrix(A), G)
-    except RuntimeError:  # singular KKT matrix
-        return None
-    working: list[int] = []
-    for _ in range(max_passes):
+
+class LeastNormQP:
+    """The QP's constraint matrices, factorised once; `solve(b, h)` for any right-hand sides."""
+
+    def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix):
+        self.G = sp.csr_matrix(G)
         try:
-            u, multipliers = kkt.solve(working, b, h)
-        except np.linalg.LinAlgError:  # the working rows depend on each other
+            self.kkt: _BorderedKKT | None = _BorderedKKT(sp.csc_matrix(A), self.G)
+        except RuntimeError:  # singular KKT matrix
+            self.kkt = None
+
+        self.working: list[int] = []  # the last solve's active rows: the next solve starts there
+
+    def solve(self, b: np.ndarray, h: np.ndarray, max_passes: int | None = None, start: list[int] | None = None) -> np.ndarray | None:
+        """u solving the QP, or None when the working set did not settle (use a general QP solver).
+        By default up to a quarter of the inequality rows may enter: a minimax step near the
+        optimum has a band row active for most forces near the peak (a hundred on a walk).
+        `start` is a guess of the active rows (the passes correct a wrong guess)."""
+        if self.kkt is None:
             return None
+        max_passes = max(30, self.G.shape[0] // 4) if max_passes is None else max_passes
+        if not self.working and start:  # a guess of the active rows, e.g. the last iteration's
+            self.working = list(start)
+        if self.working:  # a retry with nearby right-hand sides: warm start, else from scratch
+            u = _active_set(self.kkt, self.G, b, h, max_passes, self.working)
+            if u is not None:
+                return u
+        return _active_set(self.kkt, self.G, b, h, max_passes, [], self.working)
+
+
+def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np.ndarray, max_passes: int | None = None) -> np.ndarray | None:
+    """u solving the QP, or None when the working set did not settle (use a general QP solver)."""
+    return LeastNormQP(A, G).solve(b, h, max_passes)
+
+
+def _active_set(kkt: _BorderedKKT, G: sp.csr_matrix, b: np.ndarray, h: np.ndarray, max_passes: int, start: list[int], final: list[int] | None = None) -> np.ndarray | None:
+    """The primal active-set passes from the working set `start`; `final` (if given, else `start`)
+    receives the working set of the answer. Passes pick rows from unrefined solves; a candidate
+    answer is refined and checked again before it is returned."""
+    y0 = kkt.initial(b)
+    working = list(start)
+    final = start if final is None else final
+
+    def next_change(u: np.ndarray, multipliers: np.ndarray) -> tuple[str, int]:
         if working and multipliers.min() < -FEASIBILITY_TOLERANCE:
-            working.pop(int(np.argmin(multipliers)))  # this bound pulls the wrong way: release it
-            continue
+            return "release", int(np.argmin(multipliers))  # this bound pulls the wrong way
         violation = G @ u - h
         violation[working] = 0.0
         worst = int(np.argmax(violation)) if violation.size else 0
         if not violation.size or violation[worst] <= FEASIBILITY_TOLERANCE:
+            return "done", -1
+        return "add", worst  # one at a time: adding all violated rows overshoots and then unwinds
+
+    for _ in range(max_passes):
+        try:
+            change, row = next_change(*kkt.solve(working, b, h, y0, refine=False))
+            if change == "done":
+                u, multipliers = kkt.solve(working, b, h, y0, refine=True)
+                change, row = next_change(u, multipliers)
+        except np.linalg.LinAlgError:  # the working rows depend on each other
+            return None
+        if change == "done":
+            final[:] = working
             return u
-        working.append(worst)  # one at a time: adding all violated rows overshoots and then unwinds
+        if change == "release":
+            working.pop(row)
+        else:
+            working.append(row)
     return None

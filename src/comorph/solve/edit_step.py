@@ -17,7 +17,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.active_set import solve_least_norm_qp
+from comorph.solve.active_set import LeastNormQP
 
 # Keep linearised inequalities this far inside their bounds (m or rad), so that the
 # retraction's second-order drift does not cross them.
@@ -66,12 +66,14 @@ class EditStep:
     timings: dict = field(default_factory=dict)
 
 
-def inequality_margins(g: np.ndarray, A2z: sp.spmatrix) -> np.ndarray:
+def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None = None) -> np.ndarray:
     """How far inside its bound each linearised inequality must end. A row that no free variable
-    enters (a pinned design parameter on its bound in motion mode) cannot be pushed inside:
-    it must only not get worse."""
-    has_free = np.diff(sp.csr_matrix(A2z).indptr) > 0
-    return np.where(has_free, INEQUALITY_MARGIN, np.minimum(INEQUALITY_MARGIN, np.maximum(g, 0.0)))
+    enters (a pinned design parameter on its bound in motion mode), or that bounds a variable
+    with equal lower and upper bounds (`fixed`), cannot be pushed inside: it must only not get worse."""
+    movable = np.diff(sp.csr_matrix(A2z).indptr) > 0
+    if fixed is not None:
+        movable &= ~fixed
+    return np.where(movable, INEQUALITY_MARGIN, np.minimum(INEQUALITY_MARGIN, np.maximum(g, 0.0)))
 
 
 def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
@@ -79,7 +81,7 @@ def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
     w[problem.layout.design_index] = weights.design
     w[problem.layout.q_index.ravel()] = weights.joint_position
     w[problem.layout.tau_index.ravel()] = weights.actuator_force
-    w[problem.layout.contact_force_index[problem.layout.stance].ravel()] = weights.contact_force
+    w[problem.layout.contact_force_columns] = weights.contact_force
     w[problem.layout.plan_scale_index] = weights.plan_scale
     return w
 
@@ -92,12 +94,20 @@ class Linearization:
     A1: sp.csc_matrix
     g: np.ndarray
     A2: sp.csc_matrix
+    fixed: np.ndarray | None = None  # inequality rows of variables with equal bounds
+    # Factorised QPs of this point, by request kind: the halved retries of a step reuse them.
+    qp_cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def least_norm_qp(self, key, A: sp.csc_matrix, G: sp.csc_matrix) -> LeastNormQP:
+        if key not in self.qp_cache:
+            self.qp_cache[key] = LeastNormQP(A, G)
+        return self.qp_cache[key]
 
     @classmethod
     def at(cls, problem: CoDesignProblem, x: np.ndarray) -> "Linearization":
         r, A1 = problem.equalities.calc_diff(x)
         g, A2 = problem.inequalities.calc_diff(x)
-        return cls(r, A1, g, A2)
+        return cls(r, A1, g, A2, problem.inequalities.fixed_rows)
 
 
 def solve_edit_step(
@@ -113,7 +123,7 @@ def solve_edit_step(
     free = np.setdiff1d(np.arange(n), pinned)
     A1z, A1y = lin.A1[:, free], lin.A1[:, pinned]
     A2z, A2y = lin.A2[:, free], lin.A2[:, pinned]
-    margin = inequality_margins(lin.g, A2z)
+    margin = inequality_margins(lin.g, A2z, lin.fixed)
     # Equalities A1z dz = b_eq - A1y dy*t ; inequalities -A2z dz <= h_in + A2y dy*t.
     b_eq, h_in = -lin.r, lin.g - margin
     eq_y, in_y = A1y @ delta, A2y @ delta
@@ -132,7 +142,7 @@ def solve_edit_step(
 
     def solve(t: float) -> np.ndarray | None:
         if solver is QPSolver.ACTIVE_SET:
-            u = solve_least_norm_qp(A_eq, b_eq - eq_y * t, G_in, h_in + in_y * t)
+            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in).solve(b_eq - eq_y * t, h_in + in_y * t)
             if u is not None and satisfies(u, t):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of

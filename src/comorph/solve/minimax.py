@@ -29,7 +29,6 @@ import scipy.sparse as sp
 
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.active_set import solve_least_norm_qp
 from comorph.solve.edit_step import EditStep, inequality_margins, Linearization, QPSolver, StepWeights, largest_reachable_fraction, weight_vector
 from comorph.solve.optimize import IterationRecord, OptimizeOptions, OptimizeResult, optimize
 from comorph.solve.strategies import EditMode, ForceStrategy
@@ -46,8 +45,13 @@ def solve_minimax_step(
     pin_design: bool = False,
     weights: StepWeights = StepWeights(),
     solver: QPSolver = QPSolver.ACTIVE_SET,
+    active_rows: set | None = None,
 ) -> EditStep:
-    """The smallest step (in S) that brings every actuator force within (1 - rate) of the peak."""
+    """The smallest step (in S) that brings every actuator force within (1 - rate) of the peak.
+
+    `active_rows` carries the active constraints from one iteration to the next (inequality rows
+    by their index, band rows by the force they bound): the active-set QP starts from them, which
+    near the optimum saves most of its passes, and the set is updated with this step's."""
     layout = problem.layout
     n = layout.size
     free = layout.motion_index if pin_design else np.arange(n)
@@ -64,7 +68,7 @@ def solve_minimax_step(
     select = sp.csc_matrix((sign, (np.arange(len(candidates)), tau_columns)), shape=(len(candidates), len(free)))
 
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
-    b_eq, h_in = -lin.r, lin.g - inequality_margins(lin.g, A2z)
+    b_eq, h_in = -lin.r, lin.g - inequality_margins(lin.g, A2z, lin.fixed)
     # Band rows as G dz <= h_band - theta * rate * peak:  sign * dtau <= peak - sign * tau.
     band = select
     h_band = peak - sign * tau[candidates]
@@ -74,12 +78,19 @@ def solve_minimax_step(
     A_eq = sp.csc_matrix(A1z @ scale)
     G_in = sp.vstack([-A2z @ scale, band @ scale], format="csc")
     P = sp.identity(len(free), format="csc") * 2.0
+    # What each row of G_in bounds, stable across iterations (the band's candidates change).
+    row_names = [("inequality", k) for k in range(A2z.shape[0])] + [("force", int(c), float(g)) for c, g in zip(candidates, sign)]
 
     def solve(h: np.ndarray) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
         if solver is QPSolver.ACTIVE_SET:
-            u = solve_least_norm_qp(A_eq, b_eq, G_in, h)
+            key = ("minimax", pin_design, candidates.tobytes(), sign.tobytes(), weights)  # G depends on these only
+            least_norm = lin.least_norm_qp(key, A_eq, G_in)
+            u = least_norm.solve(b_eq, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
             if u is not None:
+                if active_rows is not None:
+                    active_rows.clear()
+                    active_rows.update(row_names[k] for k in least_norm.working)
                 return u
         fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
         options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
@@ -128,9 +139,10 @@ class MinimaxRequest:
     pin_design: bool
     description: str
     descent: bool = True  # accepted only if the peak falls
+    active_rows: set | None = None  # the strategy's active constraints, kept between iterations
 
     def solve(self, problem: CoDesignProblem, lin: Linearization, x: np.ndarray, scale: float, weights: StepWeights, solver: QPSolver) -> EditStep:
-        return solve_minimax_step(problem, lin, x, self.rate * scale, self.pin_design, weights, solver)
+        return solve_minimax_step(problem, lin, x, self.rate * scale, self.pin_design, weights, solver, self.active_rows)
 
 
 @dataclass(frozen=True)
@@ -140,10 +152,11 @@ class Minimax:
 
     rate: float = 0.01
     pin_design: bool = False
+    active_rows: set = dataclasses.field(default_factory=set, compare=False)  # warm start of the next QP
 
     def request(self, problem: CoDesignProblem, x: np.ndarray) -> MinimaxRequest:
         peak = problem.peak_actuator_force(x)[0]
-        return MinimaxRequest(self.rate, self.pin_design, f"every actuator force within {peak:.4g} by -{self.rate:.0%}")
+        return MinimaxRequest(self.rate, self.pin_design, f"every actuator force within {peak:.4g} by -{self.rate:.0%}", active_rows=self.active_rows)
 
 
 def optimize_minimax(

@@ -131,8 +131,8 @@ def _residual_expressions(problem: CoDesignProblem, x: ca.SX) -> list[ca.SX]:
 def symbolic_constraints(problem: CoDesignProblem) -> SymbolicConstraints:
     layout = problem.layout
     x = ca.SX.sym("x", layout.size)
-    residuals = ca.vertcat(*_residual_expressions(problem, x))
-    q_matrix = ca.horzcat(*[x[row.tolist()] for row in layout.q_index])  # nq x frames
+    # Task by task, in the order of problem.equalities (one task unless it is a multi-task problem).
+    residuals = ca.vertcat(*[r for task in problem.task_problems.values() for r in _residual_expressions(task, x)])
     design = x[layout.design_index.tolist()]
     variable_lower, variable_upper = np.full(layout.size, -np.inf), np.full(layout.size, np.inf)
     bounded, lower, upper, margins = [], [], [], []
@@ -142,8 +142,9 @@ def symbolic_constraints(problem: CoDesignProblem) -> SymbolicConstraints:
             variable_upper[s.upper_index] = s.upper
             margins += [x[s.lower_index.tolist()] - s.lower, s.upper - x[s.upper_index.tolist()]]
         elif isinstance(s, PerFrameBounds):
-            values = s._value(q_matrix, design)  # k x frames: the set's own expression of (q, p)
-            for i in range(layout.frames):
+            q_matrix = ca.horzcat(*[x[row.tolist()] for row in s.layout.q_index])  # nq x frames of its task
+            values = s.value_function(q_matrix, design)  # k x frames: the set's own expression of (q, p)
+            for i in range(s.layout.frames):
                 bounded.append(values[:, i])
                 lower.append(s.lower)
                 upper.append(s.upper)

@@ -35,5 +35,6 @@ def retract_joint_positions(problem: CoDesignProblem, x: np.ndarray) -> np.ndarr
 def retract(problem: CoDesignProblem, x: np.ndarray) -> np.ndarray:
     """A point with x's design whose motion satisfies the residuals as well as it can."""
     x = x.copy()
-    x[problem.layout.q_index] = retract_joint_positions(problem, x)
+    for task in problem.task_problems.values():  # each plan's joints follow the shared design
+        x[task.layout.q_index] = retract_joint_positions(task, x)
     return problem.with_forces(x)

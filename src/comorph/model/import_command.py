@@ -1,0 +1,34 @@
+"""`comorph import-urdf ROBOT.urdf OVERLAY.yaml --out SPEC.yaml`: a spec from a URDF and an overlay.
+
+The importer (comorph.model.urdf_import) is loaded only when the command runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("import-urdf")
+    def import_urdf_command(
+        urdf: Path = typer.Argument(..., metavar="ROBOT.urdf", help="The robot: revolute and continuous joints (fixed ones are merged)."),
+        overlay: Path = typer.Argument(..., metavar="OVERLAY.yaml", help="Design parameters, inertia scaling, base, actuators, end effectors and the task."),
+        out: Path = typer.Option(..., "--out", help="The spec to write (YAML), for comorph optimize."),
+        force: bool = typer.Option(False, "--force", help="Overwrite --out if it exists."),
+    ) -> None:
+        """Build a comorph spec from a URDF and a YAML overlay (see the README, "Start from a URDF")."""
+        from comorph.cli import _fail, console
+        from comorph.errors import ComorphError
+        from comorph.model.urdf_import import write_imported_spec
+
+        if out.exists() and not force:
+            _fail(f"--out: {out} exists; give another path or add --force")
+        try:
+            spec = write_imported_spec(urdf, overlay, out)
+        except ComorphError as error:
+            _fail(str(error))
+        except OSError as error:
+            _fail(f"--out: cannot write {out} ({error.strerror}); give a writable path")
+        console.print(f"wrote {out}: {len(spec.links)} links, {len(spec.parameters)} design parameters, {len(spec.actuators)} actuators", highlight=False, soft_wrap=True)

@@ -1,0 +1,620 @@
+"""A comorph spec from a URDF and a small YAML overlay (`comorph import-urdf ROBOT.urdf OVERLAY.yaml`).
+
+The URDF gives the tree: revolute and continuous joints (origin, rpy, axis, limits) and each
+link's inertia. Fixed joints are merged: the child's inertia joins its parent's and anything
+below it hangs off the parent with the fixed transform composed in. The overlay says what the
+URDF cannot: which joint offsets are design parameters, how link inertias follow a length
+change, the base (fixed or floating), the actuators, end effectors, payloads and the task.
+
+Link frames. comorph draws a link as a box along its local x axis, from its joint to
+x = length, and stretches an inertia along x (`inertia_scaling: box`). So each moving link's
+comorph frame is its URDF frame turned by a signed permutation of the axes that puts x along
+the link: along the offset of its design-parameter child joint (a thigh whose knee sits at
+z = -0.3 gets x = -z), else along the dominant axis of its first child joint's offset, else of
+its centre of mass. The turn is exact — joint origins, rpy, axes, inertias and the overlay's
+points (given in the URDF link frames) are re-expressed in it — so the dynamics in joint
+space are the URDF's; only the drawn boxes are approximate (width and height from the
+box with the same inertia). Design parameters are lengths: the magnitude of one component of
+a joint's origin, with the URDF's sign kept; the parent link's `length` is that parameter.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from comorph.errors import ComorphError, SpecError
+from comorph.model.spatial import rotation_rpy, rpy_rotation
+from comorph.spec import ParameterSpec, Spec, inertia_matrix, parse_spec
+
+COMORPH_NAMESPACE = "urn:comorph"  # the exporter's <comorph:...> elements (gravity, linear actuators)
+AXES = "xyz"
+MIN_DRAWN_SIZE = 0.005  # m: boxes drawn for links that give no size (a point-like inertia)
+
+
+class UrdfError(ComorphError):
+    """A URDF element comorph cannot use: names the element and the fix, on one line."""
+
+
+# ---- the URDF as plain numbers ---------------------------------------------------------------
+
+
+@dataclass
+class UrdfLink:
+    name: str
+    mass: float = 0.0
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # in the link frame
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # about the com, link axes
+
+
+@dataclass
+class UrdfJoint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: np.ndarray
+    rotation: np.ndarray  # R_origin of <origin rpy>
+    axis: np.ndarray
+    lower: float  # rad
+    upper: float
+
+
+@dataclass
+class UrdfRobot:
+    name: str
+    links: dict[str, UrdfLink]
+    joints: list[UrdfJoint]
+    gravity: np.ndarray | None  # from <comorph:gravity>, if the URDF was written by comorph
+    transmission_joints: list[tuple[str, str]]  # (actuator name, joint) of <transmission> elements
+    linear_actuators: list[dict]  # <comorph:linear_actuator> elements as spec entries (URDF link frames)
+
+
+def _numbers(element: ET.Element, attribute: str, count: int, default: list[float] | None, where: str) -> np.ndarray:
+    text = element.get(attribute)
+    if text is None:
+        if default is None:
+            raise UrdfError(f"{where}: <{element.tag}> has no '{attribute}' attribute; add it")
+        return np.array(default, dtype=float)
+    try:
+        values = np.array([float(v) for v in text.split()], dtype=float)
+    except ValueError:
+        raise UrdfError(f"{where}: <{element.tag} {attribute}=\"{text}\"> is not {count} number(s); write {count} numbers separated by spaces") from None
+    if values.shape != (count,) or not np.all(np.isfinite(values)):
+        raise UrdfError(f"{where}: <{element.tag} {attribute}=\"{text}\"> is not {count} finite number(s); write {count} numbers separated by spaces")
+    return values
+
+
+def _origin(parent: ET.Element, where: str) -> tuple[np.ndarray, np.ndarray]:
+    origin = parent.find("origin")
+    if origin is None:
+        return np.zeros(3), np.eye(3)
+    xyz = _numbers(origin, "xyz", 3, [0.0, 0.0, 0.0], where)
+    rpy = _numbers(origin, "rpy", 3, [0.0, 0.0, 0.0], where)
+    return xyz, rpy_rotation(np.rad2deg(rpy))
+
+
+def read_urdf(path: str | Path) -> UrdfRobot:
+    """The links, joints and comorph extras of a URDF file; raises UrdfError on anything unusable."""
+    path = Path(path)
+    if not path.is_file():
+        raise UrdfError(f"{path}: no such URDF file; give the path of a .urdf file")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as error:
+        raise UrdfError(f"{path}: is not valid XML ({error}); fix the file") from None
+    if root.tag != "robot":
+        raise UrdfError(f"{path}: the root element is <{root.tag}>, not <robot>; give a URDF file")
+    links: dict[str, UrdfLink] = {}
+    for element in root.findall("link"):
+        name = element.get("name")
+        if not name:
+            raise UrdfError(f"{path}: a <link> has no name; give every link a name")
+        if name in links:
+            raise UrdfError(f"link '{name}': is defined twice; give each link a unique name")
+        links[name] = _read_link(element, name)
+    joints = [_read_joint(element, links) for element in root.findall("joint")]
+    names = [j.name for j in joints]
+    for name in names:
+        if names.count(name) > 1:
+            raise UrdfError(f"joint '{name}': is defined twice; give each joint a unique name")
+    gravity_element = root.find(f"{{{COMORPH_NAMESPACE}}}gravity")
+    gravity = None if gravity_element is None else _numbers(gravity_element, "xyz", 3, None, "comorph:gravity")
+    transmissions = []
+    for element in root.findall("transmission"):
+        joint = element.find("joint")
+        actuator = element.find("actuator")
+        if joint is not None and joint.get("name"):
+            transmissions.append((actuator.get("name") if actuator is not None and actuator.get("name") else f"{joint.get('name')}_motor", joint.get("name")))
+    linear = []
+    for element in root.findall(f"{{{COMORPH_NAMESPACE}}}linear_actuator"):
+        where = f"comorph:linear_actuator '{element.get('name')}'"
+        entry = {"type": "linear", "name": element.get("name"), "body_length": float(_numbers(element, "body_length", 1, None, where)[0]), "stroke": float(_numbers(element, "stroke", 1, None, where)[0])}
+        for tag in ("attach_from", "attach_to"):
+            end = element.find(f"{{{COMORPH_NAMESPACE}}}{tag}")
+            if end is None:
+                raise UrdfError(f"{where}: has no <comorph:{tag}>; add it with link and xyz")
+            entry[tag] = {"link": end.get("link"), "offset": [float(v) for v in _numbers(end, "xyz", 3, None, where)]}
+        linear.append(entry)
+    return UrdfRobot(root.get("name") or path.stem, links, joints, gravity, transmissions, linear)
+
+
+def _read_link(element: ET.Element, name: str) -> UrdfLink:
+    where = f"link '{name}'"
+    inertial = element.find("inertial")
+    if inertial is None:
+        return UrdfLink(name)
+    xyz, R = _origin(inertial, where)
+    mass_element, inertia_element = inertial.find("mass"), inertial.find("inertia")
+    if mass_element is None or inertia_element is None:
+        raise UrdfError(f"{where}: <inertial> needs <mass> and <inertia>; add both")
+    mass = float(_numbers(mass_element, "value", 1, None, where)[0])
+    if mass < 0:
+        raise UrdfError(f"{where}: <mass value=\"{mass}\"> is negative; give the mass in kg")
+    entries = {key: float(_numbers(inertia_element, key, 1, None, where)[0]) for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    tensor = inertia_matrix([entries[key] for key in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")])
+    return UrdfLink(name, mass, xyz, R @ tensor @ R.T)  # URDF's inertia is in the inertial frame
+
+
+def _read_joint(element: ET.Element, links: dict[str, UrdfLink]) -> UrdfJoint:
+    name = element.get("name") or "?"
+    where = f"joint '{name}'"
+    kind = element.get("type")
+    if kind not in ("revolute", "continuous", "fixed"):
+        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute and continuous joints; fixed ones are merged); make it revolute, continuous or fixed")
+    if element.find("mimic") is not None:
+        raise UrdfError(f"{where}: <mimic> joints are not supported; remove the mimic or make the joint fixed")
+    ends = {}
+    for tag in ("parent", "child"):
+        end = element.find(tag)
+        if end is None or not end.get("link"):
+            raise UrdfError(f"{where}: has no <{tag} link=...>; add it")
+        if end.get("link") not in links:
+            raise UrdfError(f"{where}: <{tag} link=\"{end.get('link')}\"> names an unknown link; use one of the <link> names")
+        ends[tag] = end.get("link")
+    xyz, R = _origin(element, where)
+    axis_element = element.find("axis")
+    axis = np.array([1.0, 0.0, 0.0]) if axis_element is None else _numbers(axis_element, "xyz", 3, None, where)
+    if kind != "fixed" and np.linalg.norm(axis) < 1e-12:
+        raise UrdfError(f"{where}: <axis xyz> is the zero vector; give the joint's direction")
+    lower, upper = -np.pi, np.pi
+    if kind == "revolute":
+        limit = element.find("limit")
+        if limit is None:
+            raise UrdfError(f"{where}: a revolute joint needs <limit lower upper>; add it or make the joint continuous")
+        lower = float(_numbers(limit, "lower", 1, [0.0], where)[0])
+        upper = float(_numbers(limit, "upper", 1, [0.0], where)[0])
+        if not lower < upper:
+            raise UrdfError(f"{where}: <limit lower=\"{lower}\" upper=\"{upper}\">: lower is not below upper; fix the limits or make the joint continuous")
+    return UrdfJoint(name, kind, ends["parent"], ends["child"], xyz, R, axis / max(np.linalg.norm(axis), 1e-300), lower, upper)
+
+
+# ---- the overlay ----------------------------------------------------------------------------------
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class DesignEntry(_Strict):
+    """A length parameter: |component `axis`| of the origin of `joint` (several joints tie it)."""
+
+    joint: str | list[str]
+    axis: Literal["x", "y", "z"]
+    lower: float
+    upper: float
+
+
+class OverlayBase(_Strict):
+    type: Literal["fixed", "floating"] = "fixed"
+    pitch_limit_deg: float = 80.0
+    optimize_trajectory: bool = False
+
+
+class Overlay(_Strict):
+    name: str | None = None
+    gravity: tuple[float, float, float] | None = None
+    base: Literal["fixed", "floating"] | OverlayBase = "fixed"
+    design: dict[str, DesignEntry] = {}
+    parameters: dict[str, ParameterSpec] = {}  # more parameters, e.g. for attachment points
+    inertia_scaling: Literal["kept", "box"] | dict[str, Literal["kept", "box"]] = "kept"
+    rotary: Literal["all", "none"] | list[str] | None = None
+    actuators: list[dict] | None = None
+    actuator_groups: dict[str, list[str]] = {}
+    end_effectors: list[dict] = []
+    payloads: list[dict] = []
+    task: dict | None = None
+    tasks: dict[str, dict] | None = None
+
+
+def read_overlay(path: str | Path) -> Overlay:
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(str(path), "no such overlay file", "give the path of the YAML overlay")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        raise SpecError(str(path), "is not valid YAML" + (f" at line {mark.line + 1}" if mark else ""), "fix the YAML syntax") from None
+    if not isinstance(data, dict):
+        raise SpecError(str(path), "is not a mapping of fields", "write the overlay as YAML key: value pairs")
+    try:
+        return Overlay.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        loc = ".".join(str(p) for p in first["loc"] if not str(p).startswith(("literal[", "list[", "str", "OverlayBase", "dict[")))
+        if first["type"] == "extra_forbidden":
+            raise SpecError(f"overlay.{loc}", "is not a known field", "remove it or check its spelling (see comorph.model.urdf_import.Overlay)") from None
+        if first["type"] == "missing":
+            raise SpecError(f"overlay.{loc}", "is missing", "add this field") from None
+        raise SpecError(f"overlay.{loc}", first["msg"].lower(), "fix its value") from None
+
+
+# ---- from URDF and overlay to spec --------------------------------------------------------------
+
+
+@dataclass
+class _Host:
+    """A link that stays a comorph link (or the base), with what fixed joints merged into it."""
+
+    name: str
+    mass: float = 0.0
+    first_moment: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia_origin: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # about the frame origin
+    frame: np.ndarray = field(default_factory=lambda: np.eye(3))  # comorph frame in the URDF frame
+
+    def add(self, link: UrdfLink, R: np.ndarray, p: np.ndarray) -> None:
+        """Add a body whose URDF frame sits at (R, p) in this host's URDF frame."""
+        com = R @ link.com + p
+        self.mass += link.mass
+        self.first_moment = self.first_moment + link.mass * com
+        self.inertia_origin = self.inertia_origin + R @ link.inertia @ R.T + link.mass * (com @ com * np.eye(3) - np.outer(com, com))
+
+    def com_and_inertia(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centre of mass and inertia about it, in the comorph frame."""
+        com = self.first_moment / self.mass
+        inertia = self.inertia_origin - self.mass * (com @ com * np.eye(3) - np.outer(com, com))
+        F = self.frame
+        return F.T @ com, F.T @ (0.5 * (inertia + inertia.T)) @ F
+
+
+def _axis_frame(axis: int, sign: float) -> np.ndarray:
+    """A proper rotation whose first column is sign * e_axis; only that column is negated."""
+    F = np.zeros((3, 3))
+    b, c = (axis + 1) % 3, (axis + 2) % 3
+    F[axis, 0] = sign
+    if sign > 0:
+        F[b, 1], F[c, 2] = 1.0, 1.0
+    else:
+        F[c, 1], F[b, 2] = 1.0, 1.0
+    return F
+
+
+class _Builder:
+    def __init__(self, urdf: UrdfRobot, overlay: Overlay, overlay_dir: Path, out_dir: Path):
+        self.urdf, self.overlay, self.overlay_dir, self.out_dir = urdf, overlay, overlay_dir, out_dir
+        self.floating = (overlay.base if isinstance(overlay.base, str) else overlay.base.type) == "floating"
+        children = {j.child for j in urdf.joints}
+        roots = [name for name in urdf.links if name not in children]
+        if len(roots) != 1:
+            raise UrdfError(f"{'links ' + str(roots) if roots else 'the joints'}: a URDF tree has exactly one root link (found {len(roots)}); connect the links into one tree")
+        for name in children:
+            parents = [j.name for j in urdf.joints if j.child == name]
+            if len(parents) > 1:
+                raise UrdfError(f"link '{name}': is the child of joints {parents}; a tree gives each link one parent joint")
+        self.root = roots[0]
+        self.hosts: dict[str, _Host] = {self.root: _Host(self.root)}
+        self.host_of: dict[str, tuple[str, np.ndarray, np.ndarray]] = {self.root: (self.root, np.eye(3), np.zeros(3))}
+        self.hosts[self.root].add(urdf.links[self.root], np.eye(3), np.zeros(3))
+        self.moving: list[UrdfJoint] = []  # in tree order, parents first
+        self.joint_in_host: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # joint -> (xyz, R) in its parent host's URDF frame
+        self._walk(self.root)
+        stray = [name for name in urdf.links if name not in self.host_of]
+        if stray:
+            raise UrdfError(f"link '{stray[0]}': is not connected to the root link '{self.root}' (its joints form a loop); connect the links into one tree")
+
+    def _walk(self, link: str) -> None:
+        """Depth first in document order: merge fixed children, collect moving joints."""
+        host, R_hl, p_hl = self.host_of[link]
+        for joint in (j for j in self.urdf.joints if j.parent == link):
+            xyz, R = R_hl @ joint.xyz + p_hl, R_hl @ joint.rotation
+            if joint.type == "fixed":
+                self.host_of[joint.child] = (host, R, xyz)
+                self.hosts[host].add(self.urdf.links[joint.child], R, xyz)
+            else:
+                self.host_of[joint.child] = (joint.child, np.eye(3), np.zeros(3))
+                self.hosts[joint.child] = _Host(joint.child)
+                self.hosts[joint.child].add(self.urdf.links[joint.child], np.eye(3), np.zeros(3))
+                self.moving.append(joint)
+                self.joint_in_host[joint.name] = (xyz, R)
+            self._walk(joint.child)
+
+    # -- design parameters and link frames --
+
+    def design(self) -> dict[str, tuple[str, int, float]]:
+        """joint -> (parameter, URDF axis index, sign of the URDF value), checking ties and bounds."""
+        by_joint: dict[str, tuple[str, int, float]] = {}
+        moving = {j.name: j for j in self.moving}
+        fixed = {j.name for j in self.urdf.joints if j.type == "fixed"}
+        self.parameters: dict[str, dict] = {}
+        for name, entry in self.overlay.design.items():
+            where = f"overlay.design.{name}"
+            joints = [entry.joint] if isinstance(entry.joint, str) else entry.joint
+            if not joints:
+                raise SpecError(f"{where}.joint", "names no joint", "give a joint name or a list of them")
+            axis = AXES.index(entry.axis)
+            values = []
+            for joint_name in joints:
+                if joint_name in fixed:
+                    raise SpecError(f"{where}.joint", f"'{joint_name}' is a fixed joint, merged into its parent", "parameterise a revolute or continuous joint")
+                if joint_name not in moving:
+                    raise SpecError(f"{where}.joint", f"unknown joint '{joint_name}'", f"use one of {list(moving)}")
+                if joint_name in by_joint:
+                    raise SpecError(f"{where}.joint", f"joint '{joint_name}' already carries parameter '{by_joint[joint_name][0]}'", "give each joint offset one parameter")
+                joint = moving[joint_name]
+                if self.host_of[joint.parent][0] != joint.parent and not np.allclose(self.joint_in_host[joint_name][0], joint.xyz):
+                    raise SpecError(f"{where}.joint", f"joint '{joint_name}' hangs off link '{joint.parent}', which a fixed joint merges into '{self.host_of[joint.parent][0]}' with an offset", "parameterise a joint whose parent link moves by itself")
+                value = self.joint_in_host[joint_name][0][axis]
+                if abs(value) < 1e-9:
+                    raise SpecError(f"{where}.axis", f"joint '{joint_name}' has no {entry.axis} offset in the URDF (a length parameter scales a non-zero offset)", "pick the axis along the link")
+                values.append(abs(value))
+                by_joint[joint_name] = (name, axis, float(np.sign(value)))
+            if max(values) - min(values) > 1e-9:
+                raise SpecError(f"{where}.joint", f"ties offsets of different lengths {[round(v, 9) for v in values]}", "tie only joints whose offsets are equal in the URDF")
+            value = values[0]
+            if not 0 < entry.lower <= value <= entry.upper:
+                raise SpecError(where, f"the URDF's length {value:.6g} m is outside [{entry.lower}, {entry.upper}] (or lower is not positive)", "give positive bounds around the URDF's value")
+            self.parameters[name] = {"value": float(value), "lower": float(entry.lower), "upper": float(entry.upper)}
+        for name, extra in self.overlay.parameters.items():
+            if name in self.parameters:
+                raise SpecError(f"overlay.parameters.{name}", "is also a design entry", "give each parameter one name")
+            self.parameters[name] = extra.model_dump()
+        return by_joint
+
+    def choose_frames(self, by_joint: dict) -> dict[str, str | float]:
+        """Each moving link's comorph frame (see the module docstring) and its length."""
+        lengths: dict[str, str | float] = {}
+        for joint in self.moving:
+            link = joint.child
+            children = [j for j in self.moving if self.host_of[j.parent][0] == link]
+            with_parameter = [j for j in children if j.name in by_joint]
+            if with_parameter:
+                name, axis, sign = by_joint[with_parameter[0].name]
+                self.hosts[link].frame = _axis_frame(axis, sign)
+                lengths[link] = name
+                continue
+            direction = None
+            for child in children:
+                if np.linalg.norm(self.joint_in_host[child.name][0]) > 1e-9:
+                    direction = self.joint_in_host[child.name][0]
+                    break
+            host = self.hosts[link]
+            if direction is None and host.mass > 0 and np.linalg.norm(host.first_moment) > 1e-9 * host.mass:
+                direction = 2 * host.first_moment / host.mass  # a leaf: along its centre of mass, drawn to twice it
+            if direction is None:
+                lengths[link] = MIN_DRAWN_SIZE
+                continue
+            axis = int(np.argmax(np.abs(direction)))
+            host.frame = _axis_frame(axis, float(np.sign(direction[axis])))
+            lengths[link] = float(max(abs(direction[axis]), MIN_DRAWN_SIZE))
+        return lengths
+
+    # -- points given in URDF link frames --
+
+    def point(self, entry: dict, where: str) -> dict:
+        """An overlay point {link, offset} in a URDF link frame as a spec point in comorph's frame."""
+        entry = dict(entry)
+        if "anchor" in entry:
+            raise SpecError(f"{where}.anchor", "is not used in an overlay", "give offset from the URDF link's frame origin")
+        if "link" not in entry:
+            raise SpecError(f"{where}.link", "is missing", "name the URDF link the point is on")
+        link = entry["link"]
+        if link not in self.host_of:
+            raise SpecError(f"{where}.link", f"unknown link '{link}'", f"use one of {list(self.host_of)}")
+        offset = list(entry.get("offset", [0.0, 0.0, 0.0]))
+        if len(offset) != 3:
+            raise SpecError(f"{where}.offset", f"has {len(offset)} entries", "give x, y, z")
+        host, R_hl, p_hl = self.host_of[link]
+        F = self.hosts[host].frame
+        named = [v for v in offset if isinstance(v, str)]
+        if not named:
+            local = F.T @ (R_hl @ np.array(offset, dtype=float) + p_hl)
+            converted: list = _floats(local)
+        else:
+            if link != host:
+                raise SpecError(f"{where}.offset", f"names parameter '{named[0]}' on link '{link}', which a fixed joint merges into '{host}'", f"put the point on '{host}' (offsets in its URDF frame)")
+            converted = [None, None, None]
+            for k in range(3):  # F is a signed permutation: comorph axis k is +-URDF axis i
+                i = int(np.argmax(np.abs(F[:, k])))
+                value, sign = offset[i], F[i, k]
+                if isinstance(value, str) and sign < 0:
+                    raise SpecError(f"{where}.offset[{i}]", f"parameter '{value}' lies along -{AXES[k]} of link '{host}''s comorph frame, so it would change sign", "give this coordinate as a number")
+                converted[k] = value if isinstance(value, str) else float(sign * value)
+        entry["link"] = self.base_name if host == self.root else host
+        entry["anchor"] = "start"
+        entry["offset"] = converted
+        return entry
+
+    @property
+    def base_name(self) -> str:
+        return self.root
+
+    # -- the spec --
+
+    def spec_data(self) -> dict:
+        by_joint = self.design()
+        lengths = self.choose_frames(by_joint)
+        overlay = self.overlay
+        scaling = overlay.inertia_scaling
+        links = []
+        for joint in self.moving:
+            links.append(self._link_entry(joint, by_joint, lengths, scaling))
+        data: dict = {"name": overlay.name or self.urdf.name}
+        gravity = overlay.gravity if overlay.gravity is not None else (self.urdf.gravity if self.urdf.gravity is not None else (0.0, 0.0, -9.81))
+        data["gravity"] = [float(v) for v in gravity]
+        data["base"] = self._base_entry()
+        data["parameters"] = self.parameters
+        data["links"] = links
+        data["payloads"] = [self.point(p, f"overlay.payloads[{k}]") for k, p in enumerate(overlay.payloads)]
+        data["end_effectors"] = [self.point(e, f"overlay.end_effectors[{k}]") for k, e in enumerate(overlay.end_effectors)]
+        data["actuators"] = self._actuators()
+        if overlay.actuator_groups:
+            data["actuator_groups"] = overlay.actuator_groups
+        if overlay.task is None and overlay.tasks is None:
+            raise SpecError("overlay.task", "is missing", "give the task as in a spec (or tasks: for several)")
+        if overlay.task is not None:
+            data["task"] = self._task(overlay.task)
+        if overlay.tasks is not None:
+            data["tasks"] = {name: self._task(task) for name, task in overlay.tasks.items()}
+        return data
+
+    def _link_entry(self, joint: UrdfJoint, by_joint, lengths, scaling) -> dict:
+        link = joint.child
+        host = self.hosts[link]
+        if host.mass <= 0:
+            raise UrdfError(f"link '{link}': has no mass (no <inertial>, nor on the links fixed to it); every moving link needs one: add an <inertial>")
+        parent_host = self.host_of[joint.parent][0]
+        F_parent, F = self.hosts[parent_host].frame, host.frame
+        xyz, R = self.joint_in_host[joint.name]
+        offset: list = _floats(F_parent.T @ xyz)
+        if joint.name in by_joint:
+            name, axis, sign = by_joint[joint.name]
+            k = int(np.argmax(np.abs(F_parent[axis, :])))  # the comorph axis along URDF axis `axis`
+            if F_parent[axis, k] * sign < 0:
+                raise SpecError(f"overlay.design.{name}", f"joint '{joint.name}''s offset runs along -{AXES[k]} of link '{parent_host}''s comorph frame, and a spec parameter cannot enter with a minus sign", "parameterise offsets that point the same way as the link's other parameters (on the base: along +x, +y or +z)")
+            offset[k] = name
+        rotation = F_parent.T @ R @ F
+        com, inertia = host.com_and_inertia()
+        mode = scaling if isinstance(scaling, str) else scaling.get(link, "kept")
+        size = _drawn_size(host.mass, inertia)
+        entry = {
+            "name": link,
+            "parent": self.base_name if parent_host == self.root else parent_host,
+            "joint": {
+                "name": joint.name,
+                "axis": _floats(F.T @ joint.axis),
+                "anchor": "start",
+                "offset": offset,
+                "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation))),
+                "lower_deg": round(float(np.rad2deg(joint.lower)), 10),
+                "upper_deg": round(float(np.rad2deg(joint.upper)), 10),
+            },
+            "length": lengths[link],
+            "width": size[1],
+            "height": size[2],
+            "mass": float(host.mass),
+            "com": _floats(com),
+            "inertia": _inertia_entries(inertia),
+        }
+        if mode == "box" and isinstance(lengths[link], str):
+            entry["inertia_scaling"] = "box"
+            entry["inertia_length"] = self.parameters[lengths[link]]["value"]  # the URDF's length
+        return entry
+
+    def _base_entry(self) -> dict:
+        base = self.overlay.base if isinstance(self.overlay.base, OverlayBase) else OverlayBase(type=self.overlay.base)
+        entry: dict = {"name": self.base_name, "type": base.type}
+        if base.type == "fixed":
+            return entry
+        host = self.hosts[self.root]
+        if host.mass <= 0:
+            raise UrdfError(f"link '{self.root}': a floating base needs the root link's mass; add an <inertial> to it")
+        com, inertia = host.com_and_inertia()
+        size = _drawn_size(host.mass, inertia)
+        entry.update(
+            length=size[0], width=size[1], height=size[2], mass=float(host.mass), com=_floats(com), inertia=_inertia_entries(inertia),
+            pitch_limit_deg=base.pitch_limit_deg, optimize_trajectory=base.optimize_trajectory,
+        )
+        return entry
+
+    def _actuators(self) -> list[dict]:
+        overlay, urdf = self.overlay, self.urdf
+        joints = [j.name for j in self.moving]
+        from_urdf = bool(urdf.transmission_joints or urdf.linear_actuators)
+        if overlay.rotary is None:
+            rotary = [(name, joint) for name, joint in urdf.transmission_joints] if from_urdf else [(f"{j}_motor", j) for j in joints]
+        elif overlay.rotary == "all":
+            rotary = [(f"{j}_motor", j) for j in joints]
+        elif overlay.rotary == "none":
+            rotary = []
+        else:
+            rotary = [(f"{j}_motor", j) for j in overlay.rotary]
+        actuators = []
+        for name, joint in rotary:
+            if joint not in joints:
+                raise SpecError("overlay.rotary", f"unknown joint '{joint}'", f"use revolute or continuous joints of the URDF: {joints}")
+            actuators.append({"type": "rotary", "name": name, "joint": joint})
+        listed = overlay.actuators if overlay.actuators is not None else urdf.linear_actuators
+        source = "overlay.actuators" if overlay.actuators is not None else "comorph:linear_actuator"
+        for k, act in enumerate(listed):
+            where = f"{source}[{k}]"
+            act = dict(act)
+            kind = act.get("type")
+            if kind == "rotary":
+                if act.get("joint") not in joints:
+                    raise SpecError(f"{where}.joint", f"unknown joint '{act.get('joint')}'", f"use revolute or continuous joints of the URDF: {joints}")
+            elif kind == "linear":
+                for end in ("attach_from", "attach_to"):
+                    if end not in act:
+                        raise SpecError(f"{where}.{end}", "is missing", "give {link, offset} in the URDF link's frame")
+                    act[end] = self.point(act[end], f"{where}.{end}")
+            else:
+                raise SpecError(f"{where}.type", f"'{kind}' is not one of ['rotary', 'linear']", "an overlay takes rotary and linear actuators")
+            actuators.append(act)
+        return actuators
+
+    def _task(self, task: dict) -> dict:
+        """The overlay's task, with a plan file's path made relative to the written spec."""
+        task = dict(task)
+        if isinstance(task.get("plan_file"), str):
+            task["plan_file"] = os.path.relpath((self.overlay_dir / task["plan_file"]).resolve(), self.out_dir.resolve())
+        if isinstance(task.get("spec"), str):
+            task["spec"] = os.path.relpath((self.overlay_dir / task["spec"]).resolve(), self.out_dir.resolve())
+        return task
+
+
+def _floats(values) -> list[float]:
+    return [float(v) + 0.0 for v in values]  # + 0.0 writes -0.0 as 0.0
+
+
+def _inertia_entries(tensor: np.ndarray) -> list[float]:
+    """[ixx, iyy, izz, ixy, ixz, iyz], the spec's order."""
+    return _floats([tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]])
+
+
+def _drawn_size(mass: float, inertia: np.ndarray) -> list[float]:
+    """Length, width and height of the uniform box with this mass and inertia (for drawing)."""
+    ixx, iyy, izz = np.diag(inertia)
+    squares = 6.0 / mass * np.array([iyy + izz - ixx, ixx + izz - iyy, ixx + iyy - izz])
+    return [float(max(np.sqrt(max(s, 0.0)), MIN_DRAWN_SIZE)) for s in squares]
+
+
+def import_urdf(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path | None = None) -> dict:
+    """The spec (plain data, validated) of a URDF with its overlay; paths in it are relative to
+    `out_path`'s directory (default: the overlay's)."""
+    urdf = read_urdf(urdf_path)
+    overlay = read_overlay(overlay_path)
+    overlay_dir = Path(overlay_path).resolve().parent
+    out_dir = Path(out_path).resolve().parent if out_path is not None else overlay_dir
+    data = _Builder(urdf, overlay, overlay_dir, out_dir).spec_data()
+    parse_spec(data, source="imported spec", directory=out_dir)  # the same checks as any spec
+    return data
+
+
+def write_imported_spec(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path) -> Spec:
+    """Import and write the spec YAML; returns it parsed."""
+    out_path = Path(out_path)
+    data = import_urdf(urdf_path, overlay_path, out_path)
+    header = f"# Written by comorph import-urdf from {Path(urdf_path).name} and {Path(overlay_path).name}.\n# Link frames are the URDF's, turned so x runs along each link; see comorph.model.urdf_import.\n"
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(header + yaml.safe_dump(data, sort_keys=False))
+    from comorph.spec import load_spec
+
+    return load_spec(out_path)

@@ -1,0 +1,220 @@
+"""Tetrabot (the paper's section 5.5): the rolling gait's tetrahedron, its balance and joint limits,
+the mirrored last pose, the walking spec, the robot's centre of mass, and bad roll gaits."""
+
+import copy
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+from conftest import random_design
+from pinocchio_reference import floating_state, pinocchio_model
+
+import comorph
+from comorph import OptimizeOptions, SpecError, TaskError, optimize
+from comorph.examples import bundled_spec
+from comorph.model.spatial import rpy_rotation
+from comorph.plan.balance import centre_of_mass_margin, support_halfplanes
+from comorph.plan.rolling import ROLL_ANGLE, rolled, tetrahedron
+from comorph.problem.forces import friction_pyramid
+
+ROLLING = bundled_spec("tetrabot", "rolling.yaml")
+WALKING = bundled_spec("tetrabot", "walking.yaml")
+MIRROR = np.diag([1.0, -1.0, 1.0])  # the vertical plane through the rolling edge
+
+
+@pytest.fixture(scope="module")
+def rolling():
+    return comorph.problem_from_spec(comorph.load_spec(ROLLING))
+
+
+@pytest.fixture(scope="module")
+def rolling_x0(rolling):
+    return rolling.initial_guess()
+
+
+def _gait(problem):
+    return problem.robot.spec.task.gait
+
+
+def _base_rotation(q_row) -> np.ndarray:
+    yaw, pitch, roll = q_row[3:6]
+    return rpy_rotation(np.rad2deg([roll, pitch, yaw]))
+
+
+def test_rolling_feet_are_the_vertices_of_the_rolling_tetrahedron(rolling):
+    plan, gait = rolling.plan, _gait(rolling)
+    s = gait.edge_length
+    plus, minus, back, top = gait.feet
+    vertices = tetrahedron(s)
+    first = np.array([plan.targets[f][0] for f in gait.feet])
+    last = np.array([plan.targets[f][-1] for f in gait.feet])
+    for corners in (first, last):  # a regular tetrahedron of side s at both ends
+        distances = [np.linalg.norm(a - b) for i, a in enumerate(corners) for b in corners[i + 1 :]]
+        assert np.allclose(distances, s, atol=1e-12)
+    assert np.allclose(first[:3, 2], 0.0) and first[3, 2] == pytest.approx(s * np.sqrt(2 / 3))
+    assert np.allclose(last, [rolled(v, ROLL_ANGLE) for v in vertices.values()], atol=1e-12)  # the rolled tetrahedron
+    assert np.allclose(plan.targets[plus], vertices["edge_plus"]) and np.allclose(plan.targets[minus], vertices["edge_minus"])
+    height = s * np.sqrt(3) / 2  # of a face: the distance of the back and top vertices from the edge
+    for foot in (back, top):
+        path = plan.targets[foot]
+        assert np.allclose(path[:, 0], 0.0) and np.allclose(np.hypot(path[:, 1], path[:, 2]), height)  # on its vertex's arc
+        assert (path[:, 2] >= -1e-12).all()
+    # The top foot lands before the back foot lifts; in between, four feet are down.
+    stance = plan.stance()
+    assert stance.sum(axis=1).min() == 3 and stance.all(axis=1).sum() == 4
+    landed, lifted = np.flatnonzero(plan.contacts[top])[0], np.flatnonzero(~plan.contacts[back])[0]
+    assert 0 < landed < lifted < plan.frames - 1
+    assert np.allclose(plan.targets[top][landed:], rolled(vertices["top"], ROLL_ANGLE))
+    assert np.allclose(plan.targets[back][:lifted], vertices["back"])
+
+
+def test_the_last_rolling_pose_is_the_first_mirrored_with_top_and_back_feet_swapped(rolling, rolling_x0):
+    plan, gait, robot = rolling.plan, _gait(rolling), rolling.robot
+    plus, minus, back, top = gait.feet
+    swap = {plus: plus, minus: minus, back: top, top: back}
+    assert np.allclose(plan.base_position[-1], MIRROR @ plan.base_position[0], atol=1e-12)
+    q = rolling.layout.q(rolling_x0)
+    R_first, R_last = _base_rotation(q[0]), _base_rotation(q[-1])
+    assert np.allclose(R_last, MIRROR @ R_first @ MIRROR, atol=1e-6)  # rolled by 109.47 deg = mirrored
+    assert np.rad2deg(q[0, 5] - q[-1, 5]) == pytest.approx(np.rad2deg(ROLL_ANGLE), abs=1e-5)
+    assert np.allclose(q[:, 3:5], 0.0)  # roll only
+    feet = {i: dict(zip(robot.end_effector_names, robot.end_effector_positions(q[i], robot.design_values).full().reshape(-1, 3))) for i in (0, -1)}
+    for foot in gait.feet:
+        assert np.allclose(feet[-1][foot], MIRROR @ feet[0][swap[foot]], atol=1e-8)
+        # In the body's own frame, too: the last stance is the first one's mirror image.
+        in_body_last = R_last.T @ (feet[-1][foot] - q[-1, :3])
+        in_body_first = R_first.T @ (feet[0][swap[foot]] - q[0, :3])
+        assert np.allclose(in_body_last, MIRROR @ in_body_first, atol=1e-6)
+
+
+def test_the_initial_rolling_motion_is_valid_balanced_and_inside_the_joint_limits(rolling, rolling_x0):
+    robot, x = rolling.robot, rolling_x0
+    assert rolling.constraint_error(x) <= 1e-6 and rolling.inequality_violation(x) <= 1e-9
+    q = rolling.layout.q(x)
+    assert (q >= robot.joint_lower - 1e-12).all() and (q <= robot.joint_upper + 1e-12).all()
+    design = robot.design_values
+    margin = _gait(rolling).com_margin
+    # The centre of mass is inside the polygon of the feet the IK actually put down, at every frame.
+    stance = rolling.plan.stance()
+    for i in range(rolling.plan.frames):
+        feet = robot.end_effector_positions(q[i], design).full().reshape(-1, 3)
+        down = feet[[robot.end_effector_names.index(n) for n, on in zip(rolling.plan.contact_names, stance[i]) if on]]
+        assert np.allclose(down[:, 2], 0.0, atol=1e-9)
+        normals, offsets = support_halfplanes(down[:, :2])
+        com = robot.centre_of_mass(q[i], design).full().ravel()
+        assert (normals @ com[:2] - offsets).min() >= margin - 1e-6, i
+    assert centre_of_mass_margin(robot, rolling.plan, q, design).min() >= margin - 1e-6
+    forces = rolling.layout.contact_forces(x)
+    G = friction_pyramid(rolling.plan.friction_coefficient)
+    assert (np.einsum("ij,fcj->fci", G, forces)[stance] >= -1e-9).all()
+    assert np.all(forces[~stance] == 0.0)
+
+
+def test_every_accepted_rolling_iteration_stays_valid_and_symmetric(rolling, rolling_x0):
+    checked = []
+    G = friction_pyramid(rolling.plan.friction_coefficient)
+    stance = rolling.layout.stance
+
+    def check(record, x):
+        assert rolling.constraint_error(x) <= 1e-6 and rolling.inequality_violation(x) <= 1e-9
+        assert (np.einsum("ij,fcj->fci", G, rolling.layout.contact_forces(x))[stance] >= -1e-9).all()
+        kappa = rolling.layout.kappa(x)
+        assert (kappa >= 1.0 - 1e-12).all() and (kappa <= 1.1 + 1e-12).all()
+        checked.append(record.iteration)
+
+    result = optimize(rolling, rolling_x0, OptimizeOptions(iterations=4), on_iteration=check)
+    assert checked
+    assert rolling.peak_actuator_force(result.x)[0] < rolling.peak_actuator_force(rolling_x0)[0]
+    # One length per link kind for all four legs: the robot stays spherically symmetric.
+    assert rolling.robot.parameter_names == ["thigh", "shin", "foot"]
+
+
+def test_walking_has_six_design_parameters_and_a_balanced_feasible_cycle():
+    problem = comorph.problem_from_spec(comorph.load_spec(WALKING))
+    robot = problem.robot
+    assert robot.parameter_names == ["fb_thigh", "fb_shin", "fb_foot", "lr_thigh", "lr_shin", "lr_foot"]
+    lengths = {l.name: l.length for l in robot.spec.links}
+    for kind in ("thigh", "shin", "foot"):
+        assert lengths[f"front_{kind}"] == lengths[f"back_{kind}"] == f"fb_{kind}"
+        assert lengths[f"left_{kind}"] == lengths[f"right_{kind}"] == f"lr_{kind}"
+    assert robot.na == 16 and {a.kind for a in robot.actuators} == {"rotary"}
+    x = problem.initial_guess()
+    assert problem.constraint_error(x) <= 1e-6 and problem.inequality_violation(x) <= 1e-9
+    q = problem.layout.q(x)
+    assert np.allclose(q[0, 6:], q[-1, 6:], atol=1e-9) and np.allclose(q[:, 3:6], 0.0)  # cyclic, body level
+    assert centre_of_mass_margin(robot, problem.plan, q, robot.design_values).min() >= robot.spec.task.gait.com_margin - 1e-6
+    # The back, right, left and front feet swing in turn, one at a time.
+    swings = [np.flatnonzero(~problem.plan.contacts[f]) for f in ("back_toe", "right_toe", "left_toe", "front_toe")]
+    assert all(len(s) for s in swings) and all(a.max() < b.min() for a, b in itertools.pairwise(swings))
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_centre_of_mass_matches_pinocchio(rolling, seed):
+    robot = rolling.robot
+    rng = np.random.default_rng(seed)
+    design = random_design(robot, rng)
+    model = pinocchio_model(robot, design)
+    data = model.createData()
+    for _ in range(3):
+        q = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, 3), rng.uniform(-1.5, 1.5, robot.nq - 6)])
+        q_pin, *_ = floating_state(q, np.zeros(robot.nv), np.zeros(robot.nv))
+        assert np.allclose(robot.centre_of_mass(q, design).full().ravel(), pin.centerOfMass(model, data, q_pin), atol=1e-12)
+
+
+BASE = yaml.safe_load(ROLLING.read_text())
+
+
+def _rolling_with(edit):
+    data = copy.deepcopy(BASE)
+    edit(data["task"]["gait"], data["task"])
+    return data
+
+
+BAD = {
+    "three feet": (lambda g, t: g.update(feet=["front_toe", "back_toe", "right_toe"]), "task.gait.feet"),
+    "an unknown foot": (lambda g, t: g.update(feet=["front_toe", "back_toe", "right_toe", "tail"]), "task.gait.feet"),
+    "a foot twice": (lambda g, t: g.update(feet=["front_toe", "back_toe", "right_toe", "right_toe"]), "task.gait.feet"),
+    "a walking field": (lambda g, t: g.update(step_length=0.08), "task.gait.step_length"),
+    "no edge length": (lambda g, t: g.pop("edge_length"), "task.gait.edge_length"),
+    "a negative edge": (lambda g, t: g.update(edge_length=-0.3), "task.gait.edge_length"),
+    "four feet down all the time": (lambda g, t: g.update(four_foot_support=1.0), "task.gait.four_foot_support"),
+    "too few frames": (lambda g, t: t.update(frames=4), "task.frames"),
+    "a negative centre-of-mass margin": (lambda g, t: g.update(com_margin=-0.01), "task.gait.com_margin"),
+}
+
+
+@pytest.mark.parametrize("name", BAD)
+def test_bad_roll_gaits_name_the_field_in_one_line(name):
+    edit, field = BAD[name]
+    with pytest.raises(SpecError) as error:
+        comorph.parse_spec(_rolling_with(edit))
+    assert str(error.value).startswith(field) and "\n" not in str(error.value)
+
+
+def test_an_unbalanceable_roll_is_a_one_line_task_error():
+    with pytest.raises(TaskError) as error:
+        comorph.problem_from_spec(comorph.parse_spec(_rolling_with(lambda g, t: g.update(com_margin=0.3))))
+    assert str(error.value).startswith("task.gait:") and "com_margin" in str(error.value) and "\n" not in str(error.value)
+
+
+def test_com_margin_on_a_walk_moves_the_base_horizontally_until_every_frame_has_the_margin():
+    data = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
+    plain = comorph.problem_from_spec(comorph.parse_spec(data))
+    robot, design = plain.robot, plain.robot.design_values
+    before = centre_of_mass_margin(robot, plain.plan, plain.layout.q(plain.initial_guess()), design)
+    data["task"]["gait"]["com_margin"] = 0.02
+    balanced = comorph.problem_from_spec(comorph.parse_spec(data))
+    assert before.min() < 0.02  # the plain walk comes closer to an edge
+    x = balanced.initial_guess()
+    assert balanced.constraint_error(x) <= 1e-6 and balanced.inequality_violation(x) <= 1e-9
+    q = balanced.layout.q(x)
+    assert centre_of_mass_margin(robot, balanced.plan, q, design).min() >= 0.02 - 1e-6
+    assert np.allclose(q[:, robot.n_base :], balanced.plan.joint_path, atol=1e-6)  # the IK reproduces the balanced path
+    # Only the base's horizontal position changed, and the cyclic plan still ends as it started.
+    shift = balanced.plan.base_position - plain.plan.base_position
+    assert np.abs(shift[:, :2]).max() > 1e-3 and np.allclose(shift[:, 2], 0.0)
+    assert np.allclose(balanced.plan.base_orientation, plain.plan.base_orientation) and np.allclose(shift[0], shift[-1])
+    for foot in plain.plan.contact_names:
+        assert np.array_equal(balanced.plan.targets[foot], plain.plan.targets[foot]) and np.array_equal(balanced.plan.contacts[foot], plain.plan.contacts[foot])

@@ -1,0 +1,337 @@
+"""URDF import: a comorph-exported URDF imports back to the same robot; a hand-written URDF with
+rotated joint origins, full inertias, fixed joints, a continuous joint and a floating base
+imports to Pinocchio's dynamics of that file; bad input is one line; an imported spec optimises."""
+
+import copy
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+from conftest import MANIPULATOR, random_design
+from pinocchio_reference import floating_state
+
+import comorph
+from comorph.errors import ComorphError, SpecError
+from comorph.model.robot import build_robot
+from comorph.model.urdf_import import UrdfError, import_urdf
+from comorph.results.urdf_export import urdf_text
+
+DATA = Path(__file__).parent / "data"
+LEGGED = DATA / "legged_tree.urdf"
+EXAMPLE = Path(__file__).parents[1] / "examples" / "urdf_import" / "arm"  # not a spec folder: bundled_specs() skips it
+
+
+def write_overlay(tmp_path, overlay, name="overlay.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(overlay, sort_keys=False))
+    return path
+
+
+def imported_robot(urdf, overlay, tmp_path):
+    return build_robot(comorph.parse_spec(import_urdf(urdf, write_overlay(tmp_path, overlay))))
+
+
+def random_state(robot, rng):
+    if robot.floating:
+        q = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, 3), rng.uniform(-1.5, 1.5, robot.nq - 6)])
+    else:
+        q = rng.uniform(-1.5, 1.5, robot.nq)
+    return q, rng.normal(size=robot.nv) * 2, rng.normal(size=robot.nv) * 5
+
+
+def pinocchio_torques(model, data, robot, q, qd, qdd):
+    """Pinocchio's inverse dynamics of the URDF at comorph's state, in comorph's coordinates
+    (free-flyer quaternion and body velocities for a floating base; cos/sin for continuous joints)."""
+    nb = robot.n_base
+    qp, vp, ap = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+    if nb:
+        q_free, v_free, a_free, to_comorph = floating_state(q, qd, qdd)
+        qp[:7], vp[:6], ap[:6] = q_free[:7], v_free[:6], a_free[:6]
+    joints = [model.joints[model.getJointId(name)] for name in robot.joint_names]
+    for k, joint in enumerate(joints):
+        angle = q[nb + k]
+        if joint.nq == 2:  # continuous: Pinocchio stores (cos, sin)
+            qp[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+        else:
+            qp[joint.idx_q] = angle
+        vp[joint.idx_v], ap[joint.idx_v] = qd[nb + k], qdd[nb + k]
+    tau = pin.rnea(model, data, qp, vp, ap)
+    ordered = np.concatenate([tau[:6] if nb else [], [tau[joint.idx_v] for joint in joints]])
+    return to_comorph(ordered) if nb else ordered
+
+
+# ---- (a) comorph's own export, imported back ---------------------------------------------------
+
+
+def test_an_exported_manipulator_imports_back_to_the_same_dynamics(tmp_path):
+    original = build_robot(comorph.load_spec(MANIPULATOR))
+    design = original.design_values
+    (tmp_path / "manipulator.urdf").write_text(urdf_text(original, design))
+    spec = yaml.safe_load(MANIPULATOR.read_text())
+    hand = float(design[original.parameter_names.index("link4_length")])
+    overlay = {
+        "design": {f"link{i}_length": {"joint": f"joint{i + 1}", "axis": "x", "lower": 0.1, "upper": 0.45} for i in (1, 2, 3)},
+        "inertia_scaling": "box",
+        "end_effectors": [{"name": "hand", "link": "link4", "offset": [hand, 0.0, 0.0]}],
+        "task": spec["task"],
+    }
+    robot = imported_robot(tmp_path / "manipulator.urdf", overlay, tmp_path)
+    assert robot.joint_names == original.joint_names and robot.parameter_names == ["link1_length", "link2_length", "link3_length"]
+    # The exported <comorph:linear_actuator> blocks came back as the same actuators.
+    assert [a.name for a in robot.actuators] == original.actuator_names and all(a.kind == "linear" for a in robot.actuators)
+    rng = np.random.default_rng(0)
+    lengths = [original.parameter_names.index(f"link{i}_length") for i in (1, 2, 3)]
+    for trial in range(6):
+        ours = design.copy()
+        if trial:  # other lengths: the links stretch as boxes, as the original's do
+            ours[lengths] = random_design(original, rng)[lengths]
+        theirs = ours[lengths]
+        q, qd, qdd = random_state(robot, rng)
+        assert np.allclose(robot.inverse_dynamics(q, qd, qdd, theirs).full(), original.inverse_dynamics(q, qd, qdd, ours).full(), rtol=0, atol=1e-9)
+        assert np.allclose(robot.end_effector_positions(q, theirs).full(), original.end_effector_positions(q, ours).full(), atol=1e-12)
+        if not trial:  # attachment points are fixed numbers in the URDF, so only at the exported design
+            assert np.allclose(robot.actuator_lengths(q, theirs).full(), original.actuator_lengths(q, ours).full(), atol=1e-12)
+            assert np.allclose(robot.moment_arms(q, theirs).full(), original.moment_arms(q, ours).full(), atol=1e-12)
+
+
+# ---- (b) a hand-written URDF against Pinocchio's reading of the same file -------------------------
+
+
+def legged_overlay(base, scaling="box"):
+    frames = 4
+    task = {"frames": frames, "duration": 1.0, "targets": {"toe": [[0.0, 0.1, -0.5]] * frames}}
+    if base == "floating":
+        task["base_position"] = [[0.0, 0.0, 0.5]] * frames
+    return {
+        "base": base,
+        "design": {"thigh_length": {"joint": ["left_knee", "right_knee"], "axis": "z", "lower": 0.15, "upper": 0.4}},
+        "inertia_scaling": scaling,
+        "end_effectors": [{"name": "toe", "link": "left_foot", "offset": [0.05, 0.0, -0.02]}],
+        "payloads": [{"name": "camera", "link": "head", "offset": [0.01, 0.02, 0.0], "mass": 0.25}],
+        "task": task,
+    }
+
+
+def with_camera(text):
+    """The URDF with the overlay's payload added as a point mass fixed on the head (itself merged into the torso)."""
+    camera = '<link name="camera"><inertial><origin xyz="0 0 0"/><mass value="0.25"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
+    mount = '<joint name="camera_mount" type="fixed"><parent link="head"/><child link="camera"/><origin xyz="0.01 0.02 0.0"/></joint>'
+    return text.replace("</robot>", camera + mount + "</robot>")
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_a_hand_written_urdf_imports_to_pinocchios_dynamics(base, tmp_path):
+    robot = imported_robot(LEGGED, legged_overlay(base), tmp_path)
+    spec = robot.spec
+    assert robot.floating == (base == "floating")
+    assert [link.name for link in spec.links] == ["antenna", "left_thigh", "left_shin", "right_thigh", "right_shin", "tail"]
+    assert any(any(link.joint.rpy_deg) for link in spec.links)
+    text = with_camera(LEGGED.read_text())
+    model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer()) if robot.floating else pin.buildModelFromXML(text)
+    data = model.createData()
+    assert model.nv == robot.nv
+    rng = np.random.default_rng(1)
+    for _ in range(6):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel()
+        assert np.allclose(ours, pinocchio_torques(model, data, robot, q, qd, qdd), rtol=0, atol=1e-9)
+        # The toe, on a link merged into the left shin, where Pinocchio puts it.
+        pin.framesForwardKinematics(model, data, pinocchio_configuration(model, robot, q))
+        foot = data.oMf[model.getFrameId("left_foot")]
+        assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), foot.act(np.array([0.05, 0.0, -0.02])), atol=1e-12)
+
+
+def pinocchio_configuration(model, robot, q):
+    """Pinocchio's configuration vector of comorph's q (see pinocchio_torques)."""
+    qp = np.zeros(model.nq)
+    if robot.floating:
+        qp[:7] = floating_state(q, np.zeros(robot.nv), np.zeros(robot.nv))[0][:7]
+    for k, name in enumerate(robot.joint_names):
+        joint = model.joints[model.getJointId(name)]
+        angle = q[robot.n_base + k]
+        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(angle), np.sin(angle)) if joint.nq == 2 else angle
+    return qp
+
+
+@pytest.mark.parametrize("length", [0.17, 0.31, 0.38])
+def test_a_length_parameter_moves_the_urdfs_joints_with_their_sign(length, tmp_path):
+    """thigh_length ties both knees (at z = -0.25 in the URDF): at another value the import must
+    match Pinocchio on the URDF with both knees moved to z = -length (inertias kept)."""
+    robot = imported_robot(LEGGED, legged_overlay("floating", scaling="kept"), tmp_path)
+    thigh = robot.spec.links[robot.link_names.index("left_thigh")]
+    assert thigh.length == "thigh_length" and robot.parameter_names == ["thigh_length"]
+    text = LEGGED.read_text().replace('<origin xyz="0.0 0.0 -0.25" rpy="0.0 0.2 0.0"/>', f'<origin xyz="0.0 0.0 {-length!r}" rpy="0.0 0.2 0.0"/>')
+    assert text.count(f"{-length!r}") == 2
+    model = pin.buildModelFromXML(with_camera(text), pin.JointModelFreeFlyer())
+    data = model.createData()
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, np.array([length])).full().ravel()
+        assert np.allclose(ours, pinocchio_torques(model, data, robot, q, qd, qdd), rtol=0, atol=1e-9)
+
+
+def test_box_scaling_stretches_the_thigh_along_the_urdfs_minus_z(tmp_path):
+    kept = imported_robot(LEGGED, legged_overlay("fixed", scaling="kept"), tmp_path)
+    box = imported_robot(LEGGED, legged_overlay("fixed", scaling="box"), tmp_path)
+    thigh = kept.link_names.index("left_thigh")
+    at_urdf = np.array([0.25])
+    assert np.allclose(box.mass_properties(at_urdf).full(), kept.mass_properties(at_urdf).full(), atol=1e-15)
+    longer = box.mass_properties(np.array([0.35])).full()[thigh]
+    assert longer[0] == pytest.approx(1.2 * 0.35 / 0.25, rel=1e-12)
+    # The centre of mass, 0.12 m down the thigh (URDF z = -0.12), is at comorph x = 0.12 and
+    # moves out along the thigh with the length; its sideways offset (URDF y = 0.01) stays.
+    com_urdf = kept.mass_properties(at_urdf).full()[thigh, 1:4] / 1.2
+    com_longer = longer[1:4] / longer[0]
+    assert com_urdf == pytest.approx([0.12, 0.01, 0.0], abs=1e-15)
+    assert com_longer == pytest.approx([0.12 * 0.35 / 0.25, 0.01, 0.0], abs=1e-15)
+
+
+# ---- (c) bad input ------------------------------------------------------------------------------
+
+
+def comorph_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "comorph", *map(str, args)], check=False, capture_output=True, text=True, cwd=cwd)
+
+
+def one_line_error(done):
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    return done.stderr.strip()
+
+
+def test_a_prismatic_joint_is_a_one_line_error_naming_it(tmp_path):
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(LEGGED.read_text().replace('name="tail_spin" type="continuous"', 'name="tail_spin" type="prismatic"'))
+    with pytest.raises(UrdfError, match=r"^joint 'tail_spin': type 'prismatic' is not supported"):
+        import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    message = one_line_error(comorph_cli("import-urdf", urdf, write_overlay(tmp_path, legged_overlay("fixed")), "--out", tmp_path / "out.yaml"))
+    assert message.startswith("error: joint 'tail_spin': type 'prismatic'") and not (tmp_path / "out.yaml").exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda o: o["design"]["thigh_length"].update(joint=["left_knee", "right_kne"]), r"overlay\.design\.thigh_length\.joint: unknown joint 'right_kne'"),
+        (lambda o: o["design"]["thigh_length"].update(joint="left_ankle"), r"'left_ankle' is a fixed joint"),
+        (lambda o: o["design"]["thigh_length"].update(axis="x"), r"joint 'left_knee' has no x offset"),
+        (lambda o: o["design"]["thigh_length"].update(lower=0.3), r"the URDF's length 0\.25 m is outside \[0\.3, 0\.4\]"),
+        (lambda o: o.update(rotary=["left_hip", "neck"]), r"overlay\.rotary: unknown joint 'neck'"),
+        (lambda o: o["end_effectors"][0].update(link="left_toe"), r"overlay\.end_effectors\[0\]\.link: unknown link 'left_toe'"),
+        (lambda o: o["end_effectors"][0].update(anchor="end"), r"overlay\.end_effectors\[0\]\.anchor: is not used in an overlay"),
+        (lambda o: o.update(colour="red"), r"overlay\.colour: is not a known field"),
+        (lambda o: o.pop("task"), r"overlay\.task: is missing"),
+    ],
+)
+def test_bad_overlays_are_one_line_errors(edit, message, tmp_path):
+    overlay = legged_overlay("fixed")
+    edit(overlay)
+    with pytest.raises(SpecError, match=message) as error:
+        import_urdf(LEGGED, write_overlay(tmp_path, overlay))
+    assert "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('<limit lower="-2.5" upper="0.1" effort="50" velocity="5"/>\n  </joint>\n  <link name="left_foot">', '</joint>\n  <link name="left_foot">', r"^joint 'left_knee': a revolute joint needs <limit lower upper>"),
+        ('<mass value="0.8"/>', '<mass value="heavy"/>', r"^link 'left_shin': <mass value=\"heavy\"> is not 1 number"),
+        ('<parent link="left_thigh"/>', '<parent link="left_femur"/>', r"^joint 'left_knee': <parent link=\"left_femur\"> names an unknown link"),
+        ('<robot name="legged_tree">', '<robot name="legged_tree"><link name="stray"/>', r"a URDF tree has exactly one root link \(found 2\)"),
+        ("</robot>", "", r"is not valid XML"),
+    ],
+)
+def test_bad_urdfs_are_one_line_errors(old, new, message, tmp_path):
+    urdf = tmp_path / "bad.urdf"
+    assert old in LEGGED.read_text()
+    urdf.write_text(LEGGED.read_text().replace(old, new, 1))
+    with pytest.raises(UrdfError, match=message) as error:
+        import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert "\n" not in str(error.value)
+
+
+def test_a_moving_link_without_mass_is_a_one_line_error(tmp_path):
+    urdf = tmp_path / "massless.urdf"
+    text = LEGGED.read_text()
+    start = text.index('<link name="tail">')
+    urdf.write_text(text[:start] + '<link name="tail"/>' + text[text.index("</link>", start) + len("</link>") :])
+    with pytest.raises(UrdfError, match=r"^link 'tail': has no mass"):
+        import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+
+
+@pytest.mark.parametrize("missing", ["urdf", "overlay"])
+def test_missing_files_are_one_line_errors(missing, tmp_path):
+    overlay = write_overlay(tmp_path, legged_overlay("fixed"))
+    urdf = tmp_path / "nothing.urdf" if missing == "urdf" else LEGGED
+    overlay = tmp_path / "nothing.yaml" if missing == "overlay" else overlay
+    with pytest.raises(ComorphError, match="no such"):
+        import_urdf(urdf, overlay)
+    message = one_line_error(comorph_cli("import-urdf", urdf, overlay, "--out", tmp_path / "out.yaml"))
+    assert "nothing." in message and "no such" in message
+
+
+def test_import_refuses_to_overwrite_without_force(tmp_path):
+    out = tmp_path / "spec.yaml"
+    out.write_text("keep me")
+    overlay = write_overlay(tmp_path, legged_overlay("fixed"))
+    assert "exists" in one_line_error(comorph_cli("import-urdf", LEGGED, overlay, "--out", out))
+    assert out.read_text() == "keep me"
+    assert comorph_cli("import-urdf", LEGGED, overlay, "--out", out, "--force").returncode == 0
+    assert comorph.load_spec(out).links[0].name == "antenna"
+
+
+# ---- (d) the example: import, then co-design ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def example_spec(tmp_path_factory):
+    out = tmp_path_factory.mktemp("import") / "arm_spec.yaml"
+    done = comorph_cli("import-urdf", EXAMPLE / "arm.urdf", EXAMPLE / "overlay.yaml", "--out", out)
+    assert done.returncode == 0, done.stderr
+    assert "2 design parameters, 4 actuators" in done.stdout
+    return comorph.load_spec(out)
+
+
+def test_the_example_imports_with_its_links_along_x(example_spec):
+    upper = next(link for link in example_spec.links if link.name == "upper_arm")
+    assert upper.length == "upper_length" and upper.inertia_scaling == "box" and upper.inertia_length == pytest.approx(0.35)
+    forearm = next(link for link in example_spec.links if link.name == "forearm")
+    assert forearm.joint.offset[0] == "upper_length"  # the elbow sits at x = upper_length on the upper arm
+    model = pin.buildModelFromUrdf(str(EXAMPLE / "arm.urdf"))
+    robot = build_robot(example_spec)
+    rng = np.random.default_rng(3)
+    payload = pin.Inertia(2.0, np.zeros(3), np.zeros((3, 3)))
+    tool = model.frames[model.getFrameId("tool0")]
+    model.inertias[tool.parentJoint] += tool.placement.act(pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.03])).act(payload))
+    data = model.createData()
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        assert np.allclose(robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel(), pinocchio_torques(model, data, robot, q, qd, qdd), rtol=0, atol=1e-9)
+
+
+def test_an_imported_spec_optimises_and_every_accepted_point_is_valid(example_spec):
+    problem = comorph.problem_from_spec(copy.deepcopy(example_spec))
+    x0 = problem.initial_guess()
+    checked = []
+
+    def check(record, x):
+        assert problem.constraint_error(x) <= 1e-6 and problem.inequality_violation(x) <= 1e-9
+        design = problem.layout.design(x)
+        assert np.all(design >= problem.robot.design_lower - 1e-12) and np.all(design <= problem.robot.design_upper + 1e-12)
+        checked.append(record.iteration)
+
+    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(mode=comorph.EditMode.FORCE, iterations=6), on_iteration=check)
+    assert checked and len(checked) == len(result.history)
+    assert problem.peak_actuator_force(result.x)[0] < problem.peak_actuator_force(x0)[0]
+
+
+def test_a_loop_of_joints_is_a_one_line_error(tmp_path):
+    urdf = tmp_path / "loop.urdf"
+    loop = '<link name="a"/><link name="b"/><joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint><joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint>'
+    urdf.write_text(LEGGED.read_text().replace("</robot>", loop + "</robot>"))
+    with pytest.raises(UrdfError, match=r"^link 'a': is not connected to the root link 'torso'"):
+        import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
