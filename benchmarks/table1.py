@@ -78,8 +78,12 @@ def measure(spec_path, iterations: int, paper_iterations: int) -> dict:
         pipeline = PaperPipeline(problem)
         paper_setup = time.perf_counter() - t0
         history = pipeline.run(x0, 1 if large else paper_iterations)
-        paper = {k: float(np.median([h.timings[k] for h in history])) for k in ("jacobian", "svd", "qp", "retraction")}
-        paper["iteration"] = float(np.median([iteration_time(h.timings) for h in history]))
+        if history:
+            paper = {k: float(np.median([h.timings[k] for h in history])) for k in ("jacobian", "svd", "qp", "retraction")}
+            paper["iteration"] = float(np.median([iteration_time(h.timings) for h in history]))
+        else:  # its first step failed: report why and what that attempt cost
+            message, timings = pipeline.failure
+            paper = {"failed": message, "attempt": iteration_time(timings)}
     actuation = sorted({a.kind for a in problem.robot.actuators})
     return {
         "name": spec.name, "actuation": ", ".join(actuation), "actuators": problem.robot.na, "frames": problem.layout.frames,
@@ -107,6 +111,9 @@ def run(iterations: int = 200, paper_iterations: int = 2) -> str:
         published = PUBLISHED_SECONDS_PER_ITERATION.get(m["name"])
         if paper is None:
             rows.append([m["name"], fmt_time(ours["iteration"]), f"not run (> {PAPER_MAX_VARIABLES} variables)", "—", "—", 0, "—", f"{published[1]} s ({published[0]})" if published else "—"])
+            continue
+        if "failed" in paper:
+            rows.append([m["name"], fmt_time(ours["iteration"]), f"first step failed after {fmt_time(paper['attempt'])}: {paper['failed']}", "—", "—", 0, fmt_time(m["paper_setup"]), f"{published[1]} s ({published[0]})" if published else "—"])
             continue
         rows.append([
             m["name"], fmt_time(ours["iteration"]), fmt_time(paper["iteration"]), f"{paper['iteration'] / ours['iteration']:.0f}x",

@@ -218,3 +218,28 @@ def test_com_margin_on_a_walk_moves_the_base_horizontally_until_every_frame_has_
     assert np.allclose(balanced.plan.base_orientation, plain.plan.base_orientation) and np.allclose(shift[0], shift[-1])
     for foot in plain.plan.contact_names:
         assert np.array_equal(balanced.plan.targets[foot], plain.plan.targets[foot]) and np.array_equal(balanced.plan.contacts[foot], plain.plan.contacts[foot])
+
+
+BOTH = bundled_spec("tetrabot", "both.yaml")
+
+
+def test_one_design_for_both_gaits_holds_on_each_gaits_own_spec():
+    """The multi-task run's design (thigh, shin, foot for every leg) with the run's motion of each
+    task satisfies every constraint of that gait's own problem, built fresh from rolling.yaml or
+    walking.yaml (whose plans are balanced at the same initial lengths)."""
+    both = comorph.problem_from_spec(comorph.load_spec(BOTH))
+    assert list(both.tasks) == ["rolling", "walking"] and both.robot.parameter_names == ["thigh", "shin", "foot"]
+    x0 = both.initial_guess()
+    result = optimize(both, x0, OptimizeOptions(iterations=4))
+    assert len(result.history) == 4, result.message
+    peaks = both.peak_per_task(result.x)
+    assert both.peak_actuator_force(result.x)[0] == pytest.approx(max(peaks.values()))
+    design = both.design_dict(result.x)
+    assert design != both.design_dict(x0)
+    for name, path in (("rolling", ROLLING), ("walking", WALKING)):
+        single = comorph.problem_from_spec(comorph.load_spec(path))
+        task = both.tasks[name]
+        x = np.concatenate([[design[p.split("_")[-1]] for p in single.robot.parameter_names], result.x[task.layout.motion_index]])
+        assert single.constraint_error(x) <= 1e-6, name
+        assert single.inequality_violation(x) <= 1e-9, name
+        assert single.peak_actuator_force(x)[0] == pytest.approx(peaks[name], rel=1e-12)

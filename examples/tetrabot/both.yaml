@@ -105,7 +105,7 @@ actuator_groups:
 # crosses the edge; the right foot lifts after frame 5 and rises to the top. The body starts with
 # the left leg vertical (roll atan(sqrt 2)) and ends rolled by 109.47 deg, the first pose mirrored
 # in the vertical plane through the edge. comorph moves the body horizontally so the centre of mass
-# stays 1.5 cm inside the support polygon, and the plan may grow by up to 10 % (kappa).
+# stays 1.5 cm inside the support polygon, and the plan may grow by up to 10 % along x and y (kappa).
 
 tasks:
   rolling: {spec: rolling.yaml}

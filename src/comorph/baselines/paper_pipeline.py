@@ -33,7 +33,7 @@ Choices the paper leaves open, made here:
   the largest and the finite-difference noise 2e-11, so the window for this threshold is
   narrow (a finding about the paper's method, not a tuning of ours).
 - The linearised inequalities are comorph's (A2 = dg/dx by the chain rule, eq. 14) with the
-  same margin, so both pipelines solve the same inequality-constrained problem.
+  same margins, so both pipelines solve the same inequality-constrained problem.
 """
 
 from __future__ import annotations
@@ -263,9 +263,12 @@ class PaperPipeline:
         t0 = time.perf_counter()
         s = self.weights[free]
         a2z, a2y = a2[:, free], a2[:, pinned]
-        # A2z (dz0 + N u) >= b2 - A2y dy, with b2 = -g + margin as in comorph's step.
+        # A2z (dz0 + N u) >= b2 - A2y dy, with b2 = -g + margin as in comorph's step (no margin on
+        # rows no free variable enters, or that bound a variable with equal bounds).
         reduced = a2z @ null
-        offset = a2z @ dz0 + g - options.inequality_margin + a2y @ delta
+        movable = np.any(a2z != 0.0, axis=1) & ~problem.inequalities.fixed_rows
+        margin = np.where(movable, options.inequality_margin, np.minimum(options.inequality_margin, np.maximum(g, 0.0)))
+        offset = a2z @ dz0 + g - margin + a2y @ delta
 
         def objective(u):
             dz = dz0 + null @ u
@@ -299,9 +302,11 @@ class PaperPipeline:
         problem = self.problem
         strategy = ForceDriven(rate=rate, pin_design=pin_design)
         x, history = x0.copy(), []
+        self.failure: tuple[str, dict] | None = None  # why the run stopped early, and that step's timings
         for iteration in range(1, iterations + 1):
             step = self.step(x, strategy.request(problem, x))
             if not step.success:
+                self.failure = (step.message, step.timings)
                 break
             t0 = time.perf_counter()
             candidate = retract(problem, x + step.dx)
@@ -309,6 +314,7 @@ class PaperPipeline:
             violation = problem.inequality_violation(candidate)
             step.timings["retraction"] = time.perf_counter() - t0
             if error > error_threshold:
+                self.failure = (f"E = {error:.3g} after the retraction", step.timings)
                 break
             x = candidate
             history.append(PaperIteration(iteration, problem.peak_actuator_force(x)[0], error, violation, step.null_space_dimension, step.timings))

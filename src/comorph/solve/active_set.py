@@ -6,8 +6,9 @@ The KKT matrix of the equalities, K = [[I, A'], [A, -delta I]], is factorised on
 delta regularises dependent rows of A, such as a planar leg's sideways foot row on a planned
 base, and iterative refinement against delta = 0 removes its error). K is symmetric
 quasi-definite, so it factorises without pivoting in a symmetric fill-reducing order: on the
-Tetrabot both-gaits problem that is 3.4x faster to factorise and 4x faster to solve than
-SuperLU's default partial pivoting (benchmarks/qp_solvers.py); if that fails, pivoting is used.
+bundled examples that is 1.8-4.4x faster to factorise and 1.5-3.9x faster to solve than
+SuperLU's default partial pivoting, with a third of the fill and the same refined residual
+(benchmarks/kkt_factorisation.py); if it fails, pivoting is used.
 The factorisation depends only on A and G, so one serves every solve of an iteration (the
 halved retries too). Inequalities of the
 working set are treated as equalities by bordering K with their rows, through a small dense
