@@ -84,8 +84,9 @@ def optimize_command(
             _fail(f"--out: {out} is the run this one continues; give another --out so that run is kept")
         check_starting_point(problem, x0, options)  # before anything is written
         recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run, solver="IPOPT NLP (peak force, epigraph form)" if nlp_options is not None else None)
-        peak0 = problem.peak_actuator_force(x0)[0]
-        console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak force {peak0:.1f} N")
+        peak0, _, critical = problem.peak_actuator_force(x0)
+        unit = "N m" if problem.robot.actuators[critical].kind in ("rotary", "fourbar") else "N"  # torque or force
+        console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0:.4g} {unit}")
         if nlp_options is not None:  # one record: the NLP's result
             result = solve_peak_force_nlp(problem, x0, nlp_options)
             recorder.record_iteration(result.history[0], result.x)
@@ -96,7 +97,7 @@ def optimize_command(
 
                 def on_iteration(record, x) -> None:
                     recorder.record_iteration(record, x)
-                    text = f"peak {record.peak_actuator_force:8.2f} N  E {record.constraint_error:.1e}"
+                    text = f"peak {record.peak_actuator_force:8.4g} {unit}  E {record.constraint_error:.1e}"
                     progress.update(task, completed=record.iteration, description=text)
 
                 result = optimize(problem, x0, options, on_iteration=on_iteration)
@@ -108,7 +109,7 @@ def optimize_command(
     final = problem.peak_actuator_force(result.x)[0]
     change = 100.0 * (final - peak0) / peak0
     console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))
-    console.print(f"peak actuator force {peak0:.1f} N -> {final:.1f} N ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
+    console.print(f"peak actuator force {peak0:.4g} {unit} -> {final:.4g} {unit} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
     if spec.multi_task:
         before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
         console.print("per task: " + ", ".join(f"{name} {before[name]:.3g} -> {after[name]:.3g}" for name in before))
