@@ -11,6 +11,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+import comorph
 from comorph import OptimizeOptions, SpecError, load_spec, optimize, parse_spec, problem_from_spec
 from comorph.cli import app
 from comorph.problem.multitask import MultiTaskProblem
@@ -231,3 +232,19 @@ def test_ipopt_nlp_of_a_multi_task_problem(two_tasks, x0):
     result = solve_peak_force_nlp(two_tasks, x0, NLPOptions())
     assert result.constraint_error <= 1e-6 and result.inequality_violation <= 1e-6, result.message
     assert result.peak_actuator_force < 0.9 * two_tasks.peak_actuator_force(x0)[0]
+
+
+def test_a_task_that_cannot_be_done_names_its_own_field():
+    data = two_task_data()
+    data["tasks"]["reach_low"] = _shifted(data["tasks"]["reach_low"], 5.0, 0.0)  # out of reach
+    problem = problem_from_spec(parse_spec(data))
+    with pytest.raises(comorph.TaskError) as info:
+        problem.initial_guess()
+    assert str(info.value).startswith("tasks.reach_low.targets: frame 0 is unreachable"), str(info.value)
+    data = two_task_data()
+    data["tasks"]["reach_low"]["contacts"] = {}
+    data["tasks"]["reach_low"]["plan_file"] = "nowhere.yaml"
+    with pytest.raises(SpecError) as info:
+        problem_from_spec(parse_spec(data))
+    assert str(info.value).startswith("tasks.reach_low.plan_file: no such file"), str(info.value)
+    assert info.value.field == "tasks.reach_low.plan_file"

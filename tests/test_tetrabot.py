@@ -243,3 +243,13 @@ def test_one_design_for_both_gaits_holds_on_each_gaits_own_spec():
         assert single.constraint_error(x) <= 1e-6, name
         assert single.inequality_violation(x) <= 1e-9, name
         assert single.peak_actuator_force(x)[0] == pytest.approx(peaks[name], rel=1e-12)
+
+
+def test_a_roll_on_a_fixed_base_is_a_one_line_spec_error():
+    data = yaml.safe_load(ROLLING.read_text())
+    data["base"] = {"name": data["base"]["name"]}  # fixed
+    for payload in data.get("payloads", []):
+        payload["anchor"] = "start"
+    with pytest.raises(SpecError) as info:
+        comorph.parse_spec(data)
+    assert str(info.value).startswith("task.gait: a roll gait needs a floating base"), str(info.value)

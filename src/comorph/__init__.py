@@ -6,7 +6,7 @@ Jacobians) -> solve (edit steps, retraction, Algorithm 1) -> results (run record
 
 __version__ = "0.1.0"
 
-from comorph.errors import ComorphError, SpecError, SpecWarning, TaskError  # noqa: E402
+from comorph.errors import ComorphError, SpecError, SpecWarning, TaskError, fields_of_task  # noqa: E402
 from comorph.model import Robot, build_robot  # noqa: E402
 from comorph.plan import MotionPlan, plan_from_spec  # noqa: E402
 from comorph.problem import CoDesignProblem, VariableLayout  # noqa: E402
@@ -32,8 +32,12 @@ def problem_from_spec(spec: Spec) -> CoDesignProblem | MultiTaskProblem:
     `tasks`) one design shared by all its tasks."""
     robot = build_robot(spec)
     if not spec.multi_task:
-        return CoDesignProblem(robot, plan_from_spec(spec))
-    return MultiTaskProblem(robot, {name: plan_from_spec(spec.single_task(name)) for name in spec.task_names})
+        return CoDesignProblem(robot, plan_from_spec(spec, robot=robot))
+    plans = {}
+    for name in spec.task_names:
+        with fields_of_task(name):
+            plans[name] = plan_from_spec(spec.single_task(name), robot=robot)
+    return MultiTaskProblem(robot, plans)
 
 
 __all__ = [

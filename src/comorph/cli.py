@@ -84,9 +84,9 @@ def optimize_command(
             _fail(f"--out: {out} is the run this one continues; give another --out so that run is kept")
         check_starting_point(problem, x0, options)  # before anything is written
         recorder = RunRecorder(out, spec, problem, options, x0, from_run=from_run, solver="IPOPT NLP (peak force, epigraph form)" if nlp_options is not None else None)
-        peak0, _, critical = problem.peak_actuator_force(x0)
-        unit = "N m" if problem.robot.actuators[critical].kind in ("rotary", "fourbar") else "N"  # torque or force
-        console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0:.4g} {unit}")
+        peak0, _, critical0 = problem.peak_actuator_force(x0)
+        unit = {a.name: a.unit for a in problem.robot.actuators}  # N or N m, by the critical actuator
+        console.print(f"[bold]{spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0:.4g} {problem.robot.actuators[critical0].unit}")
         if nlp_options is not None:  # one record: the NLP's result
             result = solve_peak_force_nlp(problem, x0, nlp_options)
             recorder.record_iteration(result.history[0], result.x)
@@ -97,7 +97,7 @@ def optimize_command(
 
                 def on_iteration(record, x) -> None:
                     recorder.record_iteration(record, x)
-                    text = f"peak {record.peak_actuator_force:8.4g} {unit}  E {record.constraint_error:.1e}"
+                    text = f"peak {record.peak_actuator_force:8.4g} {unit[record.peak_actuator]}  E {record.constraint_error:.1e}"
                     progress.update(task, completed=record.iteration, description=text)
 
                 result = optimize(problem, x0, options, on_iteration=on_iteration)
@@ -106,10 +106,11 @@ def optimize_command(
         _fail(str(error))
     except KeyboardInterrupt:
         _fail(f"interrupted; the accepted iterations so far are in {out}" if out else "interrupted before the run started")
-    final = problem.peak_actuator_force(result.x)[0]
+    final, _, critical = problem.peak_actuator_force(result.x)
     change = 100.0 * (final - peak0) / peak0
     console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))
-    console.print(f"peak actuator force {peak0:.4g} {unit} -> {final:.4g} {unit} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
+    units = problem.robot.actuators[critical0].unit, problem.robot.actuators[critical].unit
+    console.print(f"peak actuator force {peak0:.4g} {units[0]} -> {final:.4g} {units[1]} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
     if spec.multi_task:
         before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
         console.print("per task: " + ", ".join(f"{name} {before[name]:.3g} -> {after[name]:.3g}" for name in before))

@@ -274,8 +274,8 @@ class Spec(_Strict):
         if self.tasks is None:
             return self
         task = self.tasks[name]
-        if isinstance(task, TaskReference):
-            raise SpecError(f"tasks.{name}.spec", "was not resolved", "load the spec with load_spec, which reads referenced files")
+        if isinstance(task, TaskReference):  # only a Spec built by hand, not through parse_spec
+            raise SpecError(f"tasks.{name}.spec", "was not resolved", "build the spec with parse_spec or load_spec, which read referenced files")
         single = self.model_copy(update={"task": task, "tasks": None})
         single._directory = self._task_directories.get(name, self._directory)
         return single
@@ -465,8 +465,24 @@ def check_spec(spec: Spec) -> None:
             raise SpecError("tasks", "is empty", "list at least one task")
         if not spec.parameters:
             raise SpecError("parameters", "a multi-task spec optimises one design shared by its tasks, but declares no design parameter", "declare the parameters the tasks share and use them in links or actuators")
+    _check_floating_base(spec.base)
     for name, task in (spec.tasks or {"task": spec.task}).items():
         _check_task(spec, task, "task" if spec.tasks is None else f"tasks.{name}", ee_names)
+
+
+def _check_floating_base(base: BaseSpec) -> None:
+    if base.type != "floating":
+        return
+    for field in ("length", "width", "height", "mass"):
+        value = getattr(base, field)
+        if value is None or value <= 0:
+            raise SpecError(f"base.{field}", "a floating base needs a positive value", "give the body's size in m and mass in kg")
+    if (base.com is None) != (base.inertia is None):
+        raise SpecError("base.com" if base.com is None else "base.inertia", "is missing", "explicit base inertia needs com and inertia together")
+    if base.inertia is not None:
+        _check_physical_inertia(base.inertia, "base.inertia")
+    if not 0 < base.pitch_limit_deg < 90:
+        raise SpecError("base.pitch_limit_deg", f"{base.pitch_limit_deg} is not in (0, 90)", "use e.g. 80")
 
 
 def _check_task(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) -> None:
@@ -488,22 +504,17 @@ def _check_task(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) ->
 
 
 def _check_legged(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) -> None:
-    base = spec.base
-    if base.type == "floating":
-        for field in ("length", "width", "height", "mass"):
-            value = getattr(base, field)
-            if value is None or value <= 0:
-                raise SpecError(f"base.{field}", "a floating base needs a positive value", "give the body's size in m and mass in kg")
-        if (base.com is None) != (base.inertia is None):
-            raise SpecError("base.com" if base.com is None else "base.inertia", "is missing", "explicit base inertia needs com and inertia together")
-        if base.inertia is not None:
-            _check_physical_inertia(base.inertia, "base.inertia")
-        if not 0 < base.pitch_limit_deg < 90:
-            raise SpecError("base.pitch_limit_deg", f"{base.pitch_limit_deg} is not in (0, 90)", "use e.g. 80")
+    if spec.base.type == "floating":
         if task.gait is None and task.plan_file is None and task.base_position is None:
             raise SpecError(f"{prefix}.base_position", "a floating base needs a planned base trajectory", "give base_position (and base_rpy_deg), a gait or a plan_file")
-    elif task.base_position is not None or task.base_rpy_deg is not None:
-        raise SpecError(f"{prefix}.base_position", "is only for a floating base", "remove it or set base.type: floating")
+    else:
+        if task.base_position is not None or task.base_rpy_deg is not None:
+            raise SpecError(f"{prefix}.base_position", "is only for a floating base", "remove it or set base.type: floating")
+        # A roll, and balancing (com_margin), move the body: a fixed base cannot.
+        if task.gait is not None and task.gait.type == "roll":
+            raise SpecError(f"{prefix}.gait", "a roll gait needs a floating base", "set base.type: floating (with its size and mass)")
+        if task.gait is not None and task.gait.com_margin is not None:
+            raise SpecError(f"{prefix}.gait.com_margin", "balancing moves the base, and this base is fixed", "remove com_margin or set base.type: floating")
     for field in ("base_position", "base_rpy_deg"):
         rows = getattr(task, field)
         if rows is not None and len(rows) != task.frames:

@@ -47,7 +47,7 @@ import scipy.optimize
 
 from comorph.problem.problem import CoDesignProblem
 from comorph.problem.residuals import BaseTracking, EndEffectorTracking, EquationOfMotion
-from comorph.solve.edit_step import INEQUALITY_MARGIN, EditRequest, StepWeights, weight_vector
+from comorph.solve.edit_step import INEQUALITY_MARGIN, EditRequest, StepWeights, inequality_margins, weight_vector
 from comorph.solve.retraction import retract
 from comorph.solve.strategies import ForceDriven
 
@@ -266,8 +266,7 @@ class PaperPipeline:
         # A2z (dz0 + N u) >= b2 - A2y dy, with b2 = -g + margin as in comorph's step (no margin on
         # rows no free variable enters, or that bound a variable with equal bounds).
         reduced = a2z @ null
-        movable = np.any(a2z != 0.0, axis=1) & ~problem.inequalities.fixed_rows
-        margin = np.where(movable, options.inequality_margin, np.minimum(options.inequality_margin, np.maximum(g, 0.0)))
+        margin = inequality_margins(g, a2_sparse[:, free], problem.inequalities.fixed_rows, options.inequality_margin)
         offset = a2z @ dz0 + g - margin + a2y @ delta
 
         def objective(u):

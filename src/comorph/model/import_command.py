@@ -29,6 +29,4 @@ def register(app: typer.Typer) -> None:
             spec = write_imported_spec(urdf, overlay, out)
         except ComorphError as error:
             _fail(str(error))
-        except OSError as error:
-            _fail(f"--out: cannot write {out} ({error.strerror}); give a writable path")
         console.print(f"wrote {out}: {len(spec.links)} links, {len(spec.parameters)} design parameters, {len(spec.actuators)} actuators", highlight=False, soft_wrap=True)

@@ -39,6 +39,11 @@ class Actuator:
     servo_upper: float | None = None
     toggle_cosine: float | None = None  # fourbar: |cos(alpha)| must stay below this
 
+    @property
+    def unit(self) -> str:
+        """A linear actuator exerts a force (N), a servo a torque (N m)."""
+        return "N" if self.kind == "linear" else "N m"
+
 
 class Robot:
     """A fixed-base kinematic tree of box links driven by rotary and linear actuators.

@@ -110,6 +110,8 @@ def read_urdf(path: str | Path) -> UrdfRobot:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:
         raise UrdfError(f"{path}: is not valid XML ({error}); fix the file") from None
+    except OSError as error:
+        raise UrdfError(f"{path}: cannot be read ({error.strerror}); check its permissions") from None
     if root.tag != "robot":
         raise UrdfError(f"{path}: the root element is <{root.tag}>, not <robot>; give a URDF file")
     links: dict[str, UrdfLink] = {}
@@ -243,6 +245,8 @@ def read_overlay(path: str | Path) -> Overlay:
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         raise SpecError(str(path), "is not valid YAML" + (f" at line {mark.line + 1}" if mark else ""), "fix the YAML syntax") from None
+    except OSError as error:
+        raise SpecError(str(path), f"cannot be read ({error.strerror})", "check its permissions") from None
     if not isinstance(data, dict):
         raise SpecError(str(path), "is not a mapping of fields", "write the overlay as YAML key: value pairs")
     try:
@@ -300,7 +304,6 @@ def _axis_frame(axis: int, sign: float) -> np.ndarray:
 class _Builder:
     def __init__(self, urdf: UrdfRobot, overlay: Overlay, overlay_dir: Path, out_dir: Path):
         self.urdf, self.overlay, self.overlay_dir, self.out_dir = urdf, overlay, overlay_dir, out_dir
-        self.floating = (overlay.base if isinstance(overlay.base, str) else overlay.base.type) == "floating"
         children = {j.child for j in urdf.joints}
         roots = [name for name in urdf.links if name not in children]
         if len(roots) != 1:
@@ -599,22 +602,28 @@ def _drawn_size(mass: float, inertia: np.ndarray) -> list[float]:
 def import_urdf(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path | None = None) -> dict:
     """The spec (plain data, validated) of a URDF with its overlay; paths in it are relative to
     `out_path`'s directory (default: the overlay's)."""
+    return _imported(urdf_path, overlay_path, out_path)[0]
+
+
+def _imported(urdf_path, overlay_path, out_path) -> tuple[dict, Spec]:
+    """(the spec as plain data, the same parsed) of a URDF with its overlay."""
     urdf = read_urdf(urdf_path)
     overlay = read_overlay(overlay_path)
     overlay_dir = Path(overlay_path).resolve().parent
     out_dir = Path(out_path).resolve().parent if out_path is not None else overlay_dir
     data = _Builder(urdf, overlay, overlay_dir, out_dir).spec_data()
-    parse_spec(data, source="imported spec", directory=out_dir)  # the same checks as any spec
-    return data
+    spec = parse_spec(data, source="imported spec", directory=out_dir)  # the same checks as any spec
+    return data, spec
 
 
 def write_imported_spec(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path) -> Spec:
     """Import and write the spec YAML; returns it parsed."""
     out_path = Path(out_path)
-    data = import_urdf(urdf_path, overlay_path, out_path)
+    data, spec = _imported(urdf_path, overlay_path, out_path)
     header = f"# Written by comorph import-urdf from {Path(urdf_path).name} and {Path(overlay_path).name}.\n# Link frames are the URDF's, turned so x runs along each link; see comorph.model.urdf_import.\n"
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(header + yaml.safe_dump(data, sort_keys=False))
-    from comorph.spec import load_spec
-
-    return load_spec(out_path)
+    try:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        out_path.write_text(header + yaml.safe_dump(data, sort_keys=False))
+    except OSError as error:  # only the writing: reading the inputs reports its own errors
+        raise ComorphError(f"--out: cannot write {out_path} ({error.strerror}); give a writable path") from None
+    return spec

@@ -102,15 +102,3 @@ class VariableLayout(BlockAccess):
 
     def kappa(self, x: np.ndarray) -> np.ndarray:
         return x[self.plan_scale_index] if self.plan_scale else np.ones(3)
-
-    def pack(self, design: np.ndarray, q: np.ndarray, tau: np.ndarray, contact_forces: np.ndarray | None = None, kappa: np.ndarray | None = None) -> np.ndarray:
-        """An x with these blocks (other tasks' motion blocks, if any, are zero)."""
-        x = np.zeros(self.size)
-        x[self.design_index] = np.asarray(design, float).ravel()
-        x[self.q_index] = np.asarray(q, float)
-        x[self.tau_index] = np.asarray(tau, float)
-        if contact_forces is not None:
-            x[self.contact_force_columns] = np.asarray(contact_forces, float)[self.stance].ravel()
-        if self.plan_scale:
-            x[self.plan_scale_index] = np.ones(3) if kappa is None else np.asarray(kappa, float)
-        return x

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from comorph.errors import fields_of_task
 from comorph.model.robot import Robot
 from comorph.plan.motion_plan import MotionPlan
 from comorph.problem.inequalities import DesignBounds
@@ -86,7 +87,10 @@ class MultiTaskProblem(ProblemEvaluation):
         sizes = [VariableLayout(robot.np, plan.frames, robot.nq, robot.na, plan.stance(), plan.has_plan_scale).motion_size for plan in plans.values()]
         total = robot.np + sum(sizes)
         starts = robot.np + np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
-        self.tasks = {name: CoDesignProblem(robot, plan, int(start), total) for (name, plan), start in zip(plans.items(), starts)}
+        self.tasks = {}
+        for (name, plan), start in zip(plans.items(), starts):
+            with fields_of_task(name):
+                self.tasks[name] = CoDesignProblem(robot, plan, int(start), total)
         self.layout = MultiTaskLayout(tuple(task.layout for task in self.tasks.values()))
         self._task_of_set: dict[int, str] = {}
         equalities, inequalities = [], []
@@ -120,8 +124,9 @@ class MultiTaskProblem(ProblemEvaluation):
     def initial_guess(self) -> np.ndarray:
         """The spec's design, and each task's motion from its own IK and forces."""
         x = np.zeros(self.layout.size)
-        for task in self.tasks.values():
-            x = task.initial_guess(x)
+        for name, task in self.tasks.items():
+            with fields_of_task(name):
+                x = task.initial_guess(x)
         return x
 
     def with_forces(self, x: np.ndarray) -> np.ndarray:

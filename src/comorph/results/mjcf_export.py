@@ -230,14 +230,6 @@ def write_mjcf(robot: Robot, design: np.ndarray, path: str | Path, timestep: flo
     return path
 
 
-def dof_indices(model, robot: Robot) -> np.ndarray:
-    """MuJoCo's dof address of each comorph joint (not the base), in robot joint order (MuJoCo
-    orders a tree depth-first as written, comorph in spec order; they differ for branching trees).
-    qpos addresses differ once there is a free joint: see comorph.results.mujoco_state."""
-    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.joint_names]
-    return np.array([model.jnt_dofadr[i] for i in ids], dtype=int)
-
-
 def actuator_indices(model, robot: Robot) -> np.ndarray:
     """MuJoCo's actuator id of each comorph actuator, in robot actuator order."""
     return np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name) for name in robot.actuator_names], dtype=int)

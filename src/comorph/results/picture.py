@@ -252,11 +252,11 @@ def design_picture(robot: Robot, targets: dict[str, np.ndarray], times: list[flo
     """Two point summaries of result.json (before and after) side by side at `frame` (default:
     the frame of the peak after)."""
     frame = after["peak_frame"] if frame is None else frame
-    linear = [a for a in robot.spec.actuators if isinstance(a, LinearActuatorSpec)]
+    units = {a.name: a.unit for a in robot.actuators}
     points = []
     for label, point in (("initial", before), ("optimised", after)):
         design = np.array([point["design"][n] for n in robot.parameter_names])
-        unit = "N" if any(a.name == point["peak_actuator"] for a in linear) else "N m"
+        unit = units[point["peak_actuator"]]
         title = f"{label}: peak {point['peak_actuator_force']:.1f} {unit} ({point['peak_actuator']})"
         points.append(DrawnPoint(title, np.asarray(point["q"]), design))
     return picture_figure(robot, targets, points, frame, np.asarray(times))

@@ -255,7 +255,7 @@ def motion_scene(problem: CoDesignProblem, x: np.ndarray, label: str, force_scal
     # The tracked targets, scaled by the plan scale kappa as the tracking residuals do.
     names = list(plan.targets)
     targets = np.stack([plan.targets[n] for n in names], axis=1) * layout.kappa(x) if names else np.zeros((plan.frames, 0, 3))
-    units = {a.name: "N" if a.kind == "linear" else "N m" for a in robot.actuators}
+    units = {a.name: a.unit for a in robot.actuators}
     frame_peaks = [(float(tau[i].max()), robot.actuator_names[int(tau[i].argmax())]) for i in range(plan.frames)]
     peak_frame, peak_k = np.unravel_index(np.argmax(tau), tau.shape)
     return MotionScene(label, plan.times, frames, targets, names, frame_peaks, peak, robot.actuator_names[peak_k], int(peak_frame), units)

@@ -66,14 +66,14 @@ class EditStep:
     timings: dict = field(default_factory=dict)
 
 
-def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None = None) -> np.ndarray:
+def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None = None, margin: float = INEQUALITY_MARGIN) -> np.ndarray:
     """How far inside its bound each linearised inequality must end. A row that no free variable
     enters (a pinned design parameter on its bound in motion mode), or that bounds a variable
     with equal lower and upper bounds (`fixed`), cannot be pushed inside: it must only not get worse."""
     movable = np.diff(sp.csr_matrix(A2z).indptr) > 0
     if fixed is not None:
         movable &= ~fixed
-    return np.where(movable, INEQUALITY_MARGIN, np.minimum(INEQUALITY_MARGIN, np.maximum(g, 0.0)))
+    return np.where(movable, margin, np.minimum(margin, np.maximum(g, 0.0)))
 
 
 def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
