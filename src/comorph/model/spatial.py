@@ -81,3 +81,11 @@ def rotation_quaternion(R: np.ndarray) -> np.ndarray:
         q[1 + j] = (R[j, i] + R[i, j]) / s
         q[1 + k] = (R[k, i] + R[i, k]) / s
     return q / np.linalg.norm(q)
+
+
+def inertia_about_com(mass: float, first_moment: np.ndarray, inertia_origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre of mass, inertia about it), numeric, from the first moment and the inertia about
+    the frame origin: the parallel-axis theorem back from the origin (inverse of the above)."""
+    com = np.asarray(first_moment, dtype=float) / mass
+    inertia_com = np.asarray(inertia_origin, dtype=float) - mass * (com @ com * np.eye(3) - np.outer(com, com))
+    return com, 0.5 * (inertia_com + inertia_com.T)

@@ -31,7 +31,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from comorph.errors import ComorphError, SpecError
-from comorph.model.spatial import rotation_rpy, rpy_rotation
+from comorph.model.spatial import inertia_about_com, rotation_rpy, rpy_rotation
 from comorph.spec import ParameterSpec, Spec, inertia_matrix, parse_spec
 
 COMORPH_NAMESPACE = "urn:comorph"  # the exporter's <comorph:...> elements (gravity, linear actuators)
@@ -283,10 +283,9 @@ class _Host:
 
     def com_and_inertia(self) -> tuple[np.ndarray, np.ndarray]:
         """Centre of mass and inertia about it, in the comorph frame."""
-        com = self.first_moment / self.mass
-        inertia = self.inertia_origin - self.mass * (com @ com * np.eye(3) - np.outer(com, com))
+        com, inertia = inertia_about_com(self.mass, self.first_moment, self.inertia_origin)
         F = self.frame
-        return F.T @ com, F.T @ (0.5 * (inertia + inertia.T)) @ F
+        return F.T @ com, F.T @ inertia @ F
 
 
 def _axis_frame(axis: int, sign: float) -> np.ndarray:

@@ -15,6 +15,7 @@ import numpy as np
 from comorph.errors import ComorphError
 from comorph.model.fourbar import plane_basis
 from comorph.model.robot import Robot
+from comorph.model.spatial import inertia_about_com
 
 
 @dataclass(frozen=True)
@@ -111,14 +112,6 @@ class DesignBodies:
         return [link for link in self.links if link.parent == parent]
 
 
-def _inertia_about_com(mass: float, first_moment: np.ndarray, inertia_origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(centre of mass, inertia about it) from the first moment and the inertia about the origin."""
-    com = first_moment / mass
-    # Parallel-axis theorem back from the frame origin to the centre of mass.
-    inertia_com = inertia_origin - mass * (com @ com * np.eye(3) - np.outer(com, com))
-    return com, 0.5 * (inertia_com + inertia_com.T)
-
-
 def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
     design = np.asarray(design, dtype=float)
     spec = robot.spec
@@ -134,7 +127,7 @@ def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
     links = []
     for i, link in enumerate(spec.links):
         mass = props[i, 0]
-        com, inertia_com = _inertia_about_com(mass, props[i, 1:4], props[i, 4:].reshape(3, 3))
+        com, inertia_com = inertia_about_com(mass, props[i, 1:4], props[i, 4:].reshape(3, 3))
         links.append(
             LinkBody(
                 name=link.name,
@@ -195,5 +188,5 @@ def _base_body(robot: Robot, design: np.ndarray) -> BaseBody:
     base = robot.spec.base
     mass, first_moment, inertia_origin = (ca.Function("base", [robot.p], [v])(design).full() for v in robot.base_mass_properties)
     mass = float(mass.item())
-    com, inertia_com = _inertia_about_com(mass, first_moment.ravel(), inertia_origin)
+    com, inertia_com = inertia_about_com(mass, first_moment.ravel(), inertia_origin)
     return BaseBody(base.name, float(base.length), float(base.width), float(base.height), mass, com, inertia_com)

@@ -19,29 +19,11 @@ from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull
 
 from comorph.model.robot import Robot
-from comorph.results.scene import Box, Rod, pose_primitives
+from comorph.results.scene import Box, Rod, columns, horn_foot, pose_primitives
 from comorph.spec import LinearActuatorSpec
 
 # Box corners in units of (length, width, height): x from the joint to the end, y and z centred.
 _CORNERS = np.array([(x, y, z) for x in (0.0, 1.0) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
-
-
-def _columns(points: list[ca.SX]) -> ca.SX:
-    return ca.horzcat(*points) if points else ca.SX(3, 0)
-
-
-def _local_to_world(robot: Robot, link: str, p_LA: ca.SX) -> ca.SX:
-    if link == robot.spec.base.name:
-        R_WL, p_WL = robot.base_pose  # identity for a fixed base
-    else:
-        R_WL, p_WL = robot._link_poses[robot.link_names.index(link)]
-    return p_WL + R_WL @ p_LA
-
-
-def _horn_foot(robot: Robot, point) -> ca.SX:
-    """Where an attachment point's horn meets its link's axis: the point with y = z = 0 locally."""
-    p_LA = robot.local_point(point.link, point.anchor, point.offset)
-    return _local_to_world(robot, point.link, ca.vertcat(p_LA[0], 0, 0))
 
 
 @lru_cache(maxsize=8)
@@ -59,11 +41,11 @@ def geometry_function(robot: Robot) -> ca.Function:
     linear = [a for a in spec.actuators if isinstance(a, LinearActuatorSpec)]
     attach_from = [robot.point_in_world(a.attach_from.link, a.attach_from.anchor, a.attach_from.offset) for a in linear]
     attach_to = [robot.point_in_world(a.attach_to.link, a.attach_to.anchor, a.attach_to.offset) for a in linear]
-    horns = [_horn_foot(robot, end) for a in linear for end in (a.attach_from, a.attach_to)]
+    horns = [horn_foot(robot, end) for a in linear for end in (a.attach_from, a.attach_to)]
     payloads = [robot.point_in_world(m.link, m.anchor, m.offset) for m in spec.payloads]
     effectors = [robot.point_in_world(e.link, e.anchor, e.offset) for e in spec.end_effectors]
     names = ["link_origins", "link_ends", "link_corners", "joint_axes", "attach_from", "attach_to", "horn_feet", "payloads", "end_effectors"]
-    outputs = [_columns(v) for v in (origins, ends, corners, axes, attach_from, attach_to, horns, payloads, effectors)]
+    outputs = [columns(v) for v in (origins, ends, corners, axes, attach_from, attach_to, horns, payloads, effectors)]
     return ca.Function("picture_geometry", [robot.q, robot.p], outputs, ["q", "p"], names)
 
 
@@ -97,7 +79,9 @@ class RobotGeometry:
 def robot_geometry(robot: Robot, q: np.ndarray, design: np.ndarray) -> RobotGeometry:
     values = [v.full().T for v in geometry_function(robot)(np.asarray(q, float), np.asarray(design, float))]
     origins, ends, corners, axes, attach_from, attach_to, horns, payloads, effectors = values
-    scene = pose_primitives(robot, q, design)
+    # The scene's primitives only for what the picture's own function does not give: a floating
+    # body's box and the four-bar bars.
+    scene = pose_primitives(robot, q, design) if robot.floating or robot.fourbar_indices else None
     return RobotGeometry(
         link_names=list(robot.link_names),
         link_origins=origins,
@@ -111,8 +95,8 @@ def robot_geometry(robot: Robot, q: np.ndarray, design: np.ndarray) -> RobotGeom
         horn_feet=horns.reshape(len(attach_from), 2, 3),
         payloads=payloads,
         end_effectors=effectors,
-        base_box=next(iter(scene.of_kind("base")), None),
-        bars=[rod for rod in scene.rods if rod.name.split(":")[0] in ("crank", "coupler", "rocker")],
+        base_box=next(iter(scene.of_kind("base")), None) if scene else None,
+        bars=[rod for rod in scene.rods if rod.name.split(":")[0] in ("crank", "coupler", "rocker")] if scene else [],
     )
 
 

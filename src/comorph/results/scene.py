@@ -91,8 +91,19 @@ class Primitives:
         return np.concatenate(parts)
 
 
-def _columns(points: list[ca.SX]) -> ca.SX:
+def columns(points: list[ca.SX]) -> ca.SX:
+    """World points as the columns of one 3 x n SX (3 x 0 for none)."""
     return ca.horzcat(*points) if points else ca.SX(3, 0)
+
+
+def horn_foot(robot: Robot, point) -> ca.SX:
+    """Where an attachment point's horn meets its link's axis: the point with y = z = 0 locally."""
+    local = robot.local_point(point.link, point.anchor, point.offset)
+    if point.link == robot.spec.base.name:
+        R_WL, p_WL = robot.base_pose  # identity for a fixed base
+    else:
+        R_WL, p_WL = robot._link_poses[robot.link_names.index(point.link)]
+    return p_WL + R_WL @ ca.vertcat(local[0], 0, 0)
 
 
 @lru_cache(maxsize=8)
@@ -105,22 +116,13 @@ def pose_function(robot: Robot) -> ca.Function:
     lengths = [robot.link_length(link.name) for link in spec.links]
     linear = [a for a in spec.actuators if isinstance(a, LinearActuatorSpec)]
     ends = [robot.point_in_world(p.link, p.anchor, p.offset) for a in linear for p in (a.attach_from, a.attach_to)]
-    feet = []
-    for a in linear:
-        for p in (a.attach_from, a.attach_to):
-            # Where the attachment's horn meets its link's axis: the same point with y = z = 0.
-            local = robot.local_point(p.link, p.anchor, p.offset)
-            if p.link == spec.base.name:
-                R_WL, p_WL = robot.base_pose
-            else:
-                R_WL, p_WL = robot._link_poses[robot.link_names.index(p.link)]
-            feet.append(p_WL + R_WL @ ca.vertcat(local[0], 0, 0))
+    feet = [horn_foot(robot, p) for a in linear for p in (a.attach_from, a.attach_to)]
     payloads = [robot.point_in_world(m.link, m.anchor, m.offset) for m in spec.payloads]
     effectors = [robot.point_in_world(e.link, e.anchor, e.offset) for e in spec.end_effectors]
     base_R, base_p = robot.base_pose
     outputs = [
-        ca.horzcat(*rotations), _columns(origins), base_R, base_p, ca.vertcat(*lengths),
-        _columns(ends), _columns(feet), robot.fourbar_points(robot.q, robot.p), _columns(payloads), _columns(effectors),
+        ca.horzcat(*rotations), columns(origins), base_R, base_p, ca.vertcat(*lengths),
+        columns(ends), columns(feet), robot.fourbar_points(robot.q, robot.p), columns(payloads), columns(effectors),
     ]
     names = ["link_rotations", "link_origins", "base_rotation", "base_origin", "link_lengths", "attach", "horn_feet", "fourbar", "payloads", "effectors"]
     return ca.Function("scene_pose", [robot.q, robot.p], outputs, ["q", "p"], names)
