@@ -16,7 +16,7 @@ import comorph
 from comorph.errors import ComorphError, SpecError
 from comorph.export.urdf_export import urdf_text
 from comorph.model.robot import build_robot
-from comorph.model.urdf_import import UrdfError, import_urdf
+from comorph.model.urdf_import import UrdfError, import_urdf, imported
 from conftest import MANIPULATOR, random_design
 from pinocchio_reference import assert_physical, floating_state
 
@@ -204,23 +204,23 @@ def one_line_error(done):
     return done.stderr.strip()
 
 
-def test_a_prismatic_joint_is_a_one_line_error_naming_it(tmp_path):
-    urdf = tmp_path / "slider.urdf"
-    urdf.write_text(LEGGED.read_text().replace('name="tail_spin" type="continuous"', 'name="tail_spin" type="prismatic"'))
-    with pytest.raises(UrdfError, match=r"^joint 'tail_spin': type 'prismatic' is not supported"):
+def test_a_planar_joint_is_a_one_line_error_naming_it(tmp_path):
+    urdf = tmp_path / "planar.urdf"
+    urdf.write_text(LEGGED.read_text().replace('name="tail_spin" type="continuous"', 'name="tail_spin" type="planar"'))
+    with pytest.raises(UrdfError, match=r"^joint 'tail_spin': type 'planar' is not supported"):
         import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
     message = one_line_error(comorph_cli("import-urdf", urdf, write_overlay(tmp_path, legged_overlay("fixed")), "--out", tmp_path / "out.yaml"))
-    assert message.startswith("error: joint 'tail_spin': type 'prismatic'") and not (tmp_path / "out.yaml").exists()
+    assert message.startswith("error: joint 'tail_spin': type 'planar'") and not (tmp_path / "out.yaml").exists()
 
 
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
         (lambda o: o["design"]["thigh_length"].update(joint=["left_knee", "right_kne"]), r"overlay\.design\.thigh_length\.joint: unknown joint 'right_kne'"),
-        (lambda o: o["design"]["thigh_length"].update(joint="left_ankle"), r"'left_ankle' is a fixed joint"),
+        (lambda o: o["design"]["thigh_length"].update(joint=["left_knee", "left_ankle"]), r"ties offsets of different lengths \[0\.25, 0\.24\]"),
         (lambda o: o["design"]["thigh_length"].update(axis="x"), r"joint 'left_knee' has no x offset"),
         (lambda o: o["design"]["thigh_length"].update(lower=0.3), r"the URDF's length 0\.25 m is outside \[0\.3, 0\.4\]"),
-        (lambda o: o.update(rotary=["left_hip", "neck"]), r"overlay\.rotary: unknown joint 'neck'"),
+        (lambda o: o.update(rotary=["left_hip", "neck"]), r"overlay\.rotary\[1\]: unknown joint 'neck'"),
         (lambda o: o["end_effectors"][0].update(link="left_toe"), r"overlay\.end_effectors\[0\]\.link: unknown link 'left_toe'"),
         (lambda o: o["end_effectors"][0].update(anchor="end"), r"overlay\.end_effectors\[0\]\.anchor: is not used in an overlay"),
         (lambda o: o.update(colour="red"), r"overlay\.colour: is not a known field"),
@@ -238,7 +238,7 @@ def test_bad_overlays_are_one_line_errors(edit, message, tmp_path):
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
-        ('<limit lower="-2.5" upper="0.1" effort="50" velocity="5"/>\n  </joint>\n  <link name="left_foot">', '</joint>\n  <link name="left_foot">', r"^joint 'left_knee': a revolute joint needs <limit lower upper>"),
+        ('<limit lower="-2.5" upper="0.1" effort="50" velocity="5"/>\n  </joint>\n  <link name="left_foot">', '</joint>\n  <link name="left_foot">', r"^joint 'left_knee': a revolute joint needs a <limit>; add <limit lower=\.\.\. upper=\.\.\. effort=\.\.\. velocity=\.\.\.> or make the joint continuous$"),
         ('<mass value="0.8"/>', '<mass value="heavy"/>', r"^link 'left_shin': <mass value=\"heavy\"> is not 1 number"),
         ('<parent link="left_thigh"/>', '<parent link="left_femur"/>', r"^joint 'left_knee': <parent link=\"left_femur\"> names an unknown link"),
         ('<robot name="legged_tree">', '<robot name="legged_tree"><link name="stray"/>', r"a URDF tree has exactly one root link \(found 2\)"),
@@ -388,3 +388,182 @@ def test_a_negative_urdf_rating_is_a_one_line_error(tmp_path):
 def test_the_example_carries_its_urdf_ratings(example_spec):
     assert [round(link.joint.velocity_limit_deg_s, 6) for link in example_spec.links] == [round(np.rad2deg(v), 6) for v in (3, 3, 3, 4)]
     assert [a.torque_limit for a in example_spec.actuators] == [40.0, 80.0, 60.0, 20.0]
+
+
+# ---- (f) joints held fixed: prismatic and <mimic>; transmissions and limits as public URDFs write them ----
+
+
+def locked_pinocchio(text, held):
+    """Pinocchio's model of a URDF text with the joints `held` ({name: position}) locked there."""
+    model = pin.buildModelFromXML(text)
+    q = pin.neutral(model)
+    for name, value in held.items():
+        joint = model.joints[model.getJointId(name)]
+        q[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(value), np.sin(value)) if joint.nq == 2 else value
+    return pin.buildReducedModel(model, sorted(model.getJointId(name) for name in held), q) if held else model
+
+
+def assert_matches_pinocchio(robot, model, design=None, seed=5):
+    data = model.createData()
+    rng = np.random.default_rng(seed)
+    design = robot.design_values if design is None else design
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, design).full().ravel()
+        assert np.allclose(ours, pinocchio_torques(model, data, robot, q, qd, qdd), rtol=0, atol=1e-9)
+
+
+SLIDING_TAIL = LEGGED.read_text().replace(
+    '<joint name="tail_spin" type="continuous">', '<joint name="tail_spin" type="prismatic"><limit lower="0.02" upper="0.1" effort="30" velocity="0.5"/>'
+)
+
+
+@pytest.mark.parametrize(("overlay_position", "held_at"), [(None, 0.02), (0.07, 0.07)])
+def test_a_prismatic_joint_is_held_fixed_where_the_overlay_says(overlay_position, held_at, tmp_path):
+    """Held at 0 clamped into its limits (here the lower limit, 0.02 m), or where overlay.prismatic puts it."""
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(with_camera(SLIDING_TAIL))
+    overlay = legged_overlay("fixed")
+    overlay["payloads"] = []  # the camera is in the URDF here
+    if overlay_position is not None:
+        overlay["prismatic"] = {"tail_spin": overlay_position}
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    assert result.held == {"tail_spin": pytest.approx(held_at)}
+    assert [note for note in result.notes if note.startswith("joint 'tail_spin': prismatic, held fixed at")] and all("\n" not in n for n in result.notes)
+    robot = build_robot(result.spec)
+    assert "tail" not in robot.link_names  # merged into the torso where it is held
+    assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
+
+
+def test_a_prismatic_position_outside_its_limits_is_a_one_line_error(tmp_path):
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDING_TAIL)
+    overlay = {**legged_overlay("fixed"), "prismatic": {"tail_spin": 0.5}}
+    with pytest.raises(SpecError, match=r"^overlay\.prismatic\.tail_spin: 0\.5 m is outside the joint's <limit> \[0\.02, 0\.1\] m; give a position within its limits$"):
+        import_urdf(urdf, write_overlay(tmp_path, overlay))
+
+
+MIMIC_KNEE = LEGGED.read_text().replace(
+    '<joint name="right_knee" type="revolute">', '<joint name="right_knee" type="revolute"><mimic joint="left_knee" multiplier="-1.5" offset="0.3"/>'
+)
+
+
+@pytest.mark.parametrize("mode", ["fixed", "free"])
+def test_a_mimic_joint_is_held_or_free_as_the_overlay_says(mode, tmp_path):
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text(with_camera(MIMIC_KNEE))
+    overlay = {**legged_overlay("fixed"), "payloads": [], "mimic": mode}
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    robot = build_robot(result.spec)
+    if mode == "fixed":  # where it is with left_knee at 0: -1.5 * 0 + 0.3
+        assert result.held == {"right_knee": pytest.approx(0.3)} and "right_shin" not in robot.link_names
+        assert any(n.startswith("joint 'right_knee': <mimic> of 'left_knee', held fixed at 0.3 rad") for n in result.notes)
+    else:  # as Pinocchio reads a URDF by default: an independent joint
+        assert result.held == {} and "right_knee" in robot.joint_names
+        assert any(n.startswith("joint 'right_knee': <mimic> of 'left_knee' dropped") for n in result.notes)
+    assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
+
+
+def test_a_fixed_joints_mimic_and_a_transmission_on_a_fixed_joint_are_ignored_with_a_note(tmp_path):
+    text = LEGGED.read_text().replace('<joint name="left_ankle" type="fixed">', '<joint name="left_ankle" type="fixed"><mimic joint="left_knee"/>')
+    transmissions = "".join(
+        f'<transmission name="{joint}_trans"><joint name="{joint}"/><actuator name="{joint}_drive"/></transmission>' for joint in ("left_hip", "left_knee", "left_ankle", "neck")
+    )
+    urdf = tmp_path / "transmissions.urdf"
+    urdf.write_text(text.replace("</robot>", transmissions + "</robot>"))
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert [a.name for a in result.spec.actuators] == ["left_hip_drive", "left_knee_drive"]
+    assert "transmission 'left_ankle_trans': joint 'left_ankle' is fixed; transmission ignored" in result.notes
+    assert "transmission 'neck_trans': joint 'neck' is fixed; transmission ignored" in result.notes
+    done = comorph_cli("import-urdf", urdf, write_overlay(tmp_path, legged_overlay("fixed")), "--out", tmp_path / "out.yaml")
+    assert done.returncode == 0 and "note: transmission 'neck_trans': joint 'neck' is fixed; transmission ignored" in done.stdout.splitlines()
+
+
+def test_a_limit_without_lower_and_upper_is_unlimited_with_a_note(tmp_path):
+    urdf = tmp_path / "unlimited.urdf"
+    urdf.write_text(LEGGED.read_text().replace('<limit lower="-2.5" upper="0.1" effort="50" velocity="5"/>', '<limit effort="50" velocity="5"/>', 1))
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    knee = next(link.joint for link in result.spec.links if link.joint.name == "left_knee")
+    assert (knee.lower_deg, knee.upper_deg) == (-180.0, 180.0)
+    assert "joint 'left_knee': <limit> gives neither lower nor upper; read as unlimited (-180 to 180 degrees) (give lower < upper in rad to bound it)" in result.notes
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('<limit lower="-2.5" upper="0.1"', '<limit lower="0.1"', r"^joint 'left_knee': <limit lower=\"0.1\"> leaves the joint no range \(lower must be below upper, each 0 when absent\); fix the limits, or make the joint fixed or continuous$"),
+        ('ixx="0.008" ixy="-0.0001"', 'ixx="0.0001" ixy="-0.0001"', r"^link 'left_shin': its <inertia> is not a rigid body's \(principal moments \[.*\]: each must be at least 0 and at most the sum of the other two\); fix the <inertia> in the URDF$"),
+        ('<mass value="0.2"/>', '<mass value="0.2"/><inertia ixx="-1" ixy="0" ixz="0" iyy="0.0003" iyz="0" izz="0.0002"/>', None),
+    ],
+)
+def test_urdf_errors_name_the_urdf_element(old, new, message, tmp_path):
+    text = LEGGED.read_text()
+    assert old in text
+    urdf = tmp_path / "bad.urdf"
+    urdf.write_text(text.replace(old, new, 1))
+    if message is None:  # the foot's bad inertia is merged into the shin: the error names the foot
+        message = r"^link 'left_foot' \(merged into 'left_shin'\): its <inertia> is not a rigid body's"
+    with pytest.raises(UrdfError, match=message) as error:
+        import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert "links[" not in str(error.value) and "\n" not in str(error.value)
+
+
+# ---- (g) a fixed joint's offset as a design parameter: a foot, a flange ------------------------------
+
+
+def foot_overlay(scaling="kept", joint="left_ankle"):
+    overlay = legged_overlay("fixed", scaling=scaling)
+    overlay["payloads"] = []
+    overlay["design"] = {"shin": {"joint": joint, "axis": "z", "lower": 0.15, "upper": 0.35}}
+    overlay["end_effectors"] = [{"name": "toe", "link": "left_foot", "offset": [0.05, 0.0, -0.02]}]
+    return overlay
+
+
+@pytest.mark.parametrize("length", [0.24, 0.17, 0.33])
+def test_a_fixed_joints_offset_is_a_design_parameter_that_the_foot_follows(length, tmp_path):
+    """The shin's length up to its fixed-on foot (left_ankle at z = -0.24, along -z): at another
+    value the import matches Pinocchio on the URDF with the ankle moved there, its foot's mass and
+    the toe included."""
+    result = imported(LEGGED, write_overlay(tmp_path, foot_overlay()))
+    robot = build_robot(result.spec)
+    shin = result.spec.links[robot.link_names.index("left_shin")]
+    assert shin.length == "shin" and robot.parameter_names == ["shin"]
+    assert [(p.name, p.link, p.anchor, p.mass) for p in result.spec.payloads] == [("left_foot_mass", "left_shin", "end", 0.2)]
+    text = LEGGED.read_text().replace('<origin xyz="0.0 0.0 -0.24" rpy="0.1 0 0.3"/>', f'<origin xyz="0.0 0.0 {-length!r}" rpy="0.1 0 0.3"/>')
+    model = pin.buildModelFromXML(text)
+    assert_matches_pinocchio(robot, model, np.array([length]))
+    data = model.createData()
+    q = random_state(robot, np.random.default_rng(7))[0]
+    pin.framesForwardKinematics(model, data, pinocchio_configuration(model, robot, q))
+    toe = data.oMf[model.getFrameId("left_foot")].act(np.array([0.05, 0.0, -0.02]))
+    assert np.allclose(robot.end_effector_positions(q, np.array([length])).full().ravel(), toe, atol=1e-12)
+
+
+def test_a_foot_length_parameter_builds_the_problem_optimize_builds(tmp_path):
+    out = tmp_path / "spec.yaml"
+    done = comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, foot_overlay(scaling="box")), "--out", out)
+    assert done.returncode == 0, done.stderr
+    problem = comorph.problem_from_spec(out)
+    assert problem.robot.parameter_names == ["shin"]
+    # The shin's own body stretches as a box; the foot's 0.2 kg moves with its end, unscaled.
+    kept = problem.robot.mass_properties(np.array([0.24])).full()
+    longer = problem.robot.mass_properties(np.array([0.30])).full()
+    shin = problem.robot.link_names.index("left_shin")
+    assert longer[shin, 0] == pytest.approx(0.8 * 0.30 / 0.24 + 0.2, rel=1e-12) and kept[shin, 0] == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("overlay_edit", "message"),
+    [
+        (lambda o: o.update(parameters={"spare": {"value": 0.1, "lower": 0.05, "upper": 0.2}}), r"^overlay\.parameters\.spare: is declared but not used by any actuator, payload or end effector; use it in a point's offset, or make a joint's offset a parameter under design: \(fixed joints too\)$"),
+        (lambda o: o["design"]["shin"].update(joint="neck"), r"^overlay\.design\.shin\.joint: 'neck' fixes link 'head' to the base link 'torso', which has no length"),
+        (lambda o: o["design"].update(hip={"joint": "right_hip", "axis": "y", "lower": 0.1, "upper": 0.2}), r"^overlay\.design\.hip: joint 'right_hip''s <origin xyz> runs along -y of the base, whose frame is the world's"),
+    ],
+)
+def test_a_design_parameter_comorph_cannot_carry_is_refused_at_import(overlay_edit, message, tmp_path):
+    overlay = foot_overlay()
+    overlay_edit(overlay)
+    out = tmp_path / "spec.yaml"
+    with pytest.raises(SpecError, match=message):
+        import_urdf(LEGGED, write_overlay(tmp_path, overlay))
+    assert one_line_error(comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, overlay), "--out", out)) and not out.exists()

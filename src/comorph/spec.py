@@ -77,6 +77,19 @@ class JointSpec(_Strict):
     acceleration_limit_deg_s2: float | None = None  # |joint acceleration| bound, deg/s^2 (absent: none)
 
 
+class VisualSpec(_Strict):
+    """A mesh drawn on a link or the base in place of its box (from a URDF's <visual>): the file
+    (STL, OBJ or DAE; absolute, or relative to the spec's folder), its scale, and its placement
+    in the link frame, at `anchor` + `offset` turned by `rpy_deg` (URDF's rpy). Drawing only:
+    the dynamics come from the link's mass and inertia."""
+
+    mesh: str
+    scale: Vector3 = (1.0, 1.0, 1.0)
+    anchor: Literal["start", "end"] = "start"
+    offset: Vector3 = (0.0, 0.0, 0.0)
+    rpy_deg: Vector3 = (0.0, 0.0, 0.0)
+
+
 class LinkSpec(_Strict):
     """A link along its local x axis, from its joint (x = 0) to x = length, drawn as a box of
     length x width x height ('end' points sit at x = length).
@@ -101,6 +114,7 @@ class LinkSpec(_Strict):
     inertia: tuple[float, float, float, float, float, float] | None = None  # kg m^2, about the com
     inertia_scaling: Literal["kept", "box"] = "kept"  # how explicit inertia follows a length change
     inertia_length: float | None = None  # m, the length the explicit inertia is given at (default: length's value)
+    visual: list[VisualSpec] | None = None  # meshes drawn instead of the box (see VisualSpec)
 
 
 class BaseSpec(_Strict):
@@ -121,6 +135,7 @@ class BaseSpec(_Strict):
     inertia: tuple[float, float, float, float, float, float] | None = None
     pitch_limit_deg: float = 80.0  # floating: keeps the Z-Y-X angles away from their singularity
     optimize_trajectory: bool = False  # floating: let the base move off its planned trajectory
+    visual: list[VisualSpec] | None = None  # meshes drawn for the base (see VisualSpec)
 
 
 class PayloadSpec(_Strict):

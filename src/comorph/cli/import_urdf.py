@@ -16,7 +16,7 @@ from comorph.errors import ComorphError
 def register(app: typer.Typer) -> None:
     @app.command("import-urdf")
     def import_urdf_command(
-        urdf: Path = typer.Argument(..., metavar="ROBOT.urdf", help="The robot: revolute and continuous joints (fixed ones are merged)."),
+        urdf: Path = typer.Argument(..., metavar="ROBOT.urdf", help="The robot: revolute and continuous joints (fixed ones are merged, prismatic ones held fixed)."),
         overlay: Path = typer.Argument(..., metavar="OVERLAY.yaml", help="Design parameters, inertia scaling, base, actuators, end effectors and the task."),
         out: Path = typer.Option(..., "--out", help="The spec to write (YAML), for comorph optimize."),
         force: bool = typer.Option(False, "--force", help="Overwrite --out if it exists."),
@@ -27,7 +27,10 @@ def register(app: typer.Typer) -> None:
         if out.exists() and not force:
             fail(f"--out: {out} exists; give another path or add --force")
         try:
-            spec = write_imported_spec(urdf, overlay, out)
+            result = write_imported_spec(urdf, overlay, out)
         except ComorphError as error:
             fail(str(error))
+        for note in result.notes:
+            console.print(f"note: {note}", highlight=False, soft_wrap=True, markup=False)
+        spec = result.spec
         console.print(f"wrote {out}: {len(spec.links)} links, {len(spec.parameters)} design parameters, {len(spec.actuators)} actuators", highlight=False, soft_wrap=True)

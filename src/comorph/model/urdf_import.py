@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -33,12 +33,15 @@ import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from comorph.errors import ComorphError, SpecError
-from comorph.model.spatial import inertia_about_com, rotation_rpy, rpy_rotation
+from comorph.model.robot import build_robot
+from comorph.model.spatial import inertia_about_com, rotation_about_axis, rotation_rpy, rpy_rotation
+from comorph.model.urdf_visuals import UrdfVisual, read_visuals
 from comorph.spec import ParameterSpec, Spec, inertia_matrix, parse_spec
 
 COMORPH_NAMESPACE = "urn:comorph"  # the exporter's <comorph:...> elements (gravity, linear actuators)
 AXES = "xyz"
 MIN_DRAWN_SIZE = 0.005  # m: boxes drawn for links that give no size (a point-like inertia)
+INERTIA_ROUNDING = 1e-15  # kg m^2: |<inertia> entries| below this are rounding noise (a point mass written as -5e-20), read as 0
 
 
 class UrdfError(ComorphError):
@@ -54,6 +57,7 @@ class UrdfLink:
     mass: float = 0.0
     com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # in the link frame
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # about the com, link axes
+    visuals: list[UrdfVisual] = field(default_factory=list)  # its <visual> meshes
 
 
 @dataclass
@@ -65,10 +69,11 @@ class UrdfJoint:
     xyz: np.ndarray
     rotation: np.ndarray  # R_origin of <origin rpy>
     axis: np.ndarray
-    lower: float  # rad
+    lower: float  # rad (m for a prismatic joint); -inf / -pi when the URDF gives none
     upper: float
     velocity: float | None = None  # rad/s, from <limit velocity>; None when absent or 0 (no limit)
     effort: float | None = None  # N m, from <limit effort>; None when absent or 0 (no limit)
+    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset) of a moving joint's <mimic>
 
 
 @dataclass
@@ -77,8 +82,9 @@ class UrdfRobot:
     links: dict[str, UrdfLink]
     joints: list[UrdfJoint]
     gravity: np.ndarray | None  # from <comorph:gravity>, if the URDF was written by comorph
-    transmission_joints: list[tuple[str, str]]  # (actuator name, joint) of <transmission> elements
+    transmission_joints: list[tuple[str, str, str]]  # (transmission, actuator, joint) of <transmission> elements
     linear_actuators: list[dict]  # <comorph:linear_actuator> elements as spec entries (URDF link frames)
+    notes: list[str] = field(default_factory=list)  # one line each: what the reading changed or left out
 
 
 def _numbers(element: ET.Element, attribute: str, count: int, default: list[float] | None, where: str) -> np.ndarray:
@@ -119,14 +125,15 @@ def read_urdf(path: str | Path) -> UrdfRobot:
     if root.tag != "robot":
         raise UrdfError(f"{path}: the root element is <{root.tag}>, not <robot>; give a URDF file")
     links: dict[str, UrdfLink] = {}
+    notes: list[str] = []
     for element in root.findall("link"):
         name = element.get("name")
         if not name:
             raise UrdfError(f"{path}: a <link> has no name; give every link a name")
         if name in links:
             raise UrdfError(f"link '{name}': is defined twice; give each link a unique name")
-        links[name] = _read_link(element, name)
-    joints = [_read_joint(element, links) for element in root.findall("joint")]
+        links[name] = _read_link(element, name, path, notes)
+    joints = [_read_joint(element, links, notes) for element in root.findall("joint")]
     names = [j.name for j in joints]
     for name in names:
         if names.count(name) > 1:
@@ -138,7 +145,8 @@ def read_urdf(path: str | Path) -> UrdfRobot:
         joint = element.find("joint")
         actuator = element.find("actuator")
         if joint is not None and joint.get("name"):
-            transmissions.append((actuator.get("name") if actuator is not None and actuator.get("name") else f"{joint.get('name')}_motor", joint.get("name")))
+            motor = actuator.get("name") if actuator is not None and actuator.get("name") else f"{joint.get('name')}_motor"
+            transmissions.append((element.get("name") or motor, motor, joint.get("name")))
     linear = []
     for element in root.findall(f"{{{COMORPH_NAMESPACE}}}linear_actuator"):
         where = f"comorph:linear_actuator '{element.get('name')}'"
@@ -149,14 +157,15 @@ def read_urdf(path: str | Path) -> UrdfRobot:
                 raise UrdfError(f"{where}: has no <comorph:{tag}>; add it with link and xyz")
             entry[tag] = {"link": end.get("link"), "offset": [float(v) for v in _numbers(end, "xyz", 3, None, where)]}
         linear.append(entry)
-    return UrdfRobot(root.get("name") or path.stem, links, joints, gravity, transmissions, linear)
+    return UrdfRobot(root.get("name") or path.stem, links, joints, gravity, transmissions, linear, notes)
 
 
-def _read_link(element: ET.Element, name: str) -> UrdfLink:
+def _read_link(element: ET.Element, name: str, path: Path, notes: list[str]) -> UrdfLink:
     where = f"link '{name}'"
+    visuals = read_visuals(element, name, path, notes)
     inertial = element.find("inertial")
     if inertial is None:
-        return UrdfLink(name)
+        return UrdfLink(name, visuals=visuals)
     xyz, R = _origin(inertial, where)
     mass_element, inertia_element = inertial.find("mass"), inertial.find("inertia")
     if mass_element is None or inertia_element is None:
@@ -164,19 +173,33 @@ def _read_link(element: ET.Element, name: str) -> UrdfLink:
     mass = float(_numbers(mass_element, "value", 1, None, where)[0])
     if mass < 0:
         raise UrdfError(f"{where}: <mass value=\"{mass}\"> is negative; give the mass in kg")
-    entries = {key: float(_numbers(inertia_element, key, 1, None, where)[0]) for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-    tensor = inertia_matrix([entries[key] for key in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")])
-    return UrdfLink(name, mass, xyz, R @ tensor @ R.T)  # URDF's inertia is in the inertial frame
+    keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+    entries = [float(_numbers(inertia_element, key, 1, None, where)[0]) for key in keys]
+    noise = [key for key, value in zip(keys, entries) if 0 < abs(value) < INERTIA_ROUNDING]
+    if noise:
+        notes.append(f"{where}: <inertia> {', '.join(noise)} below {INERTIA_ROUNDING:g} kg m^2 in size, read as 0")
+        entries = [0.0 if abs(value) < INERTIA_ROUNDING else value for value in entries]
+    tensor = inertia_matrix(entries)
+    return UrdfLink(name, mass, xyz, R @ tensor @ R.T, visuals)  # URDF's inertia is in the inertial frame
 
 
-def _read_joint(element: ET.Element, links: dict[str, UrdfLink]) -> UrdfJoint:
+MOVING_TYPES = ("revolute", "continuous", "prismatic")  # prismatic joints are held fixed (see _Builder.hold)
+
+
+def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str]) -> UrdfJoint:
     name = element.get("name") or "?"
     where = f"joint '{name}'"
     kind = element.get("type")
-    if kind not in ("revolute", "continuous", "fixed"):
-        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute and continuous joints; fixed ones are merged); make it revolute, continuous or fixed")
-    if element.find("mimic") is not None:
-        raise UrdfError(f"{where}: <mimic> joints are not supported; remove the mimic or make the joint fixed")
+    if kind not in (*MOVING_TYPES, "fixed"):
+        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute and continuous joints, holds prismatic ones at a position and merges fixed ones); make it revolute, continuous, prismatic or fixed")
+    mimic = None
+    mimic_element = element.find("mimic")
+    if mimic_element is not None and kind != "fixed":  # a fixed joint's <mimic> cannot move it: ignored
+        if not mimic_element.get("joint"):
+            raise UrdfError(f"{where}: <mimic> names no joint; add joint=\"...\" (the joint it follows)")
+        multiplier = float(_numbers(mimic_element, "multiplier", 1, [1.0], where)[0])
+        offset = float(_numbers(mimic_element, "offset", 1, [0.0], where)[0])
+        mimic = (mimic_element.get("joint"), multiplier, offset)
     ends = {}
     for tag in ("parent", "child"):
         end = element.find(tag)
@@ -190,19 +213,26 @@ def _read_joint(element: ET.Element, links: dict[str, UrdfLink]) -> UrdfJoint:
     axis = np.array([1.0, 0.0, 0.0]) if axis_element is None else _numbers(axis_element, "xyz", 3, None, where)
     if kind != "fixed" and np.linalg.norm(axis) < 1e-12:
         raise UrdfError(f"{where}: <axis xyz> is the zero vector; give the joint's direction")
-    lower, upper = -np.pi, np.pi
+    lower, upper = (-np.pi, np.pi) if kind != "prismatic" else (-np.inf, np.inf)
     limit = element.find("limit")
-    if kind == "revolute":
+    if kind in ("revolute", "prismatic"):
         if limit is None:
-            raise UrdfError(f"{where}: a revolute joint needs <limit lower upper>; add it or make the joint continuous")
-        lower = float(_numbers(limit, "lower", 1, [0.0], where)[0])
-        upper = float(_numbers(limit, "upper", 1, [0.0], where)[0])
-        if not lower < upper:
-            raise UrdfError(f"{where}: <limit lower=\"{lower}\" upper=\"{upper}\">: lower is not below upper; fix the limits or make the joint continuous")
+            raise UrdfError(f"{where}: a {kind} joint needs a <limit>; add <limit lower=... upper=... effort=... velocity=...>" + (" or make the joint continuous" if kind == "revolute" else ""))
+        given_lower = float(_numbers(limit, "lower", 1, [0.0], where)[0])
+        given_upper = float(_numbers(limit, "upper", 1, [0.0], where)[0])
+        if given_lower == given_upper == 0.0:  # absent, or written as 0 and 0: a joint that cannot move, so the author meant none
+            unit = "rad" if kind == "revolute" else "m"
+            said = "gives neither lower nor upper" if limit.get("lower") is None and limit.get("upper") is None else "gives lower and upper as 0"
+            notes.append(f"{where}: <limit> {said}; read as unlimited" + (" (-180 to 180 degrees)" if kind == "revolute" else "") + f" (give lower < upper in {unit} to bound it)")
+        else:
+            lower, upper = given_lower, given_upper
+            if not lower < upper:
+                quoted = " ".join(f'{a}="{limit.get(a)}"' for a in ("lower", "upper") if limit.get(a) is not None)
+                raise UrdfError(f"{where}: <limit {quoted}> leaves the joint no range (lower must be below upper, each 0 when absent); fix the limits, or make the joint fixed" + (" or continuous" if kind == "revolute" else ""))
     velocity = effort = None
     if limit is not None and kind != "fixed":
         velocity, effort = (_rating(limit, attribute, where) for attribute in ("velocity", "effort"))
-    return UrdfJoint(name, kind, ends["parent"], ends["child"], xyz, R, axis / max(np.linalg.norm(axis), 1e-300), lower, upper, velocity, effort)
+    return UrdfJoint(name, kind, ends["parent"], ends["child"], xyz, R, axis / max(np.linalg.norm(axis), 1e-300), lower, upper, velocity, effort, mimic)
 
 
 def _rating(limit: ET.Element, attribute: str, where: str) -> float | None:
@@ -244,6 +274,8 @@ class Overlay(_Strict):
     design: dict[str, DesignEntry] = {}
     parameters: dict[str, ParameterSpec] = {}  # more parameters, e.g. for attachment points
     inertia_scaling: Literal["kept", "box"] | dict[str, Literal["kept", "box"]] = "kept"
+    prismatic: dict[str, float] = {}  # m: where a prismatic joint is held fixed (default: 0 clamped into its limits)
+    mimic: Literal["fixed", "free"] = "fixed"  # a <mimic> joint held where it follows its joint's zero (or held) position, or moving on its own
     rotary: Literal["all", "none"] | list[str] | None = None
     actuators: list[dict] | None = None
     actuator_groups: dict[str, list[str]] = {}
@@ -286,23 +318,41 @@ class _Host:
     """A link that stays a comorph link (or the base), with what fixed joints merged into it."""
 
     name: str
-    mass: float = 0.0
-    first_moment: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    inertia_origin: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # about the frame origin
+    parts: list[tuple[UrdfLink, np.ndarray, np.ndarray]] = field(default_factory=list)  # (link, R, p) in this host's URDF frame
     frame: np.ndarray = field(default_factory=lambda: np.eye(3))  # comorph frame in the URDF frame
 
     def add(self, link: UrdfLink, R: np.ndarray, p: np.ndarray) -> None:
         """Add a body whose URDF frame sits at (R, p) in this host's URDF frame."""
-        com = R @ link.com + p
-        self.mass += link.mass
-        self.first_moment = self.first_moment + link.mass * com
-        self.inertia_origin = self.inertia_origin + R @ link.inertia @ R.T + link.mass * (com @ com * np.eye(3) - np.outer(com, com))
+        self.parts.append((link, R, p))
 
-    def com_and_inertia(self) -> tuple[np.ndarray, np.ndarray]:
-        """Centre of mass and inertia about it, in the comorph frame."""
-        com, inertia = inertia_about_com(self.mass, self.first_moment, self.inertia_origin)
+    def mass_properties(self, names: set[str] | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+        """(mass, first moment, inertia about the URDF frame origin) of the parts named (default: all)."""
+        mass, first_moment, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
+        for link, R, p in self.parts:
+            if names is not None and link.name not in names:
+                continue
+            com = R @ link.com + p
+            mass += link.mass
+            first_moment = first_moment + link.mass * com
+            inertia = inertia + R @ link.inertia @ R.T + link.mass * (com @ com * np.eye(3) - np.outer(com, com))
+        return mass, first_moment, inertia
+
+    @property
+    def mass(self) -> float:
+        return self.mass_properties()[0]
+
+    @property
+    def first_moment(self) -> np.ndarray:
+        return self.mass_properties()[1]
+
+    def com_and_inertia(self, names: set[str] | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, centre of mass and inertia about it, in the comorph frame, of the parts named."""
+        mass, first_moment, inertia_origin = self.mass_properties(names)
         F = self.frame
-        return F.T @ com, F.T @ inertia @ F
+        if mass <= 0:  # massless parts may still have rotational inertia, the same about every point
+            return 0.0, np.zeros(3), F.T @ inertia_origin @ F
+        com, inertia = inertia_about_com(mass, first_moment, inertia_origin)
+        return mass, F.T @ com, F.T @ inertia @ F
 
 
 def _axis_frame(axis: int, sign: float) -> np.ndarray:
@@ -317,52 +367,132 @@ def _axis_frame(axis: int, sign: float) -> np.ndarray:
     return F
 
 
+def _turn(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation by `angle` about the unit `axis` (numbers)."""
+    return np.array(rotation_about_axis(axis, angle).full())
+
+
+@dataclass(frozen=True)
+class _Length:
+    """A design parameter that is a link's length: the offset of joint `joint` along URDF axis
+    `axis` of its parent (which is the host), with the URDF's `sign`."""
+
+    parameter: str
+    joint: str
+    axis: int
+    sign: float
+
+
 class _Builder:
     def __init__(self, urdf: UrdfRobot, overlay: Overlay, overlay_dir: Path, out_dir: Path):
         self.urdf, self.overlay, self.overlay_dir, self.out_dir = urdf, overlay, overlay_dir, out_dir
-        children = {j.child for j in urdf.joints}
+        self.notes: list[str] = list(urdf.notes)
+        self.held = self._held_positions()  # joint -> position (rad or m) it is held fixed at
+        self.joints = [self._as_fixed(j, self.held[j.name]) if j.name in self.held else j for j in urdf.joints]
+        children = {j.child for j in self.joints}
         roots = [name for name in urdf.links if name not in children]
         if len(roots) != 1:
             raise UrdfError(f"{'links ' + str(roots) if roots else 'the joints'}: a URDF tree has exactly one root link (found {len(roots)}); connect the links into one tree")
         for name in children:
-            parents = [j.name for j in urdf.joints if j.child == name]
+            parents = [j.name for j in self.joints if j.child == name]
             if len(parents) > 1:
                 raise UrdfError(f"link '{name}': is the child of joints {parents}; a tree gives each link one parent joint")
         self.root = roots[0]
         self.hosts: dict[str, _Host] = {self.root: _Host(self.root)}
         self.host_of: dict[str, tuple[str, np.ndarray, np.ndarray]] = {self.root: (self.root, np.eye(3), np.zeros(3))}
+        self.fixed_path: dict[str, list[str]] = {self.root: []}  # link -> the fixed joints from its host down to it
         self.hosts[self.root].add(urdf.links[self.root], np.eye(3), np.zeros(3))
         self.moving: list[UrdfJoint] = []  # in tree order, parents first
+        self.fixed: dict[str, UrdfJoint] = {}
         self.joint_in_host: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # joint -> (xyz, R) in its parent host's URDF frame
         self._walk(self.root)
         stray = [name for name in urdf.links if name not in self.host_of]
         if stray:
             raise UrdfError(f"link '{stray[0]}': is not connected to the root link '{self.root}' (its joints form a loop); connect the links into one tree")
+        if not self.moving:
+            has = f"its {len(urdf.joints)} <joint> elements are all fixed or held fixed" if urdf.joints else "it has no <joint>"
+            raise UrdfError(f"robot '{urdf.name}': {has}; comorph needs at least one revolute or continuous joint")
+
+    # -- joints held fixed: prismatic joints, and <mimic> joints unless the overlay frees them --
+
+    def _held_positions(self) -> dict[str, float]:
+        joints = {j.name: j for j in self.urdf.joints}
+        for name, value in self.overlay.prismatic.items():
+            joint = joints.get(name)
+            if joint is None or joint.type != "prismatic":
+                raise SpecError(f"overlay.prismatic.{name}", "names no prismatic joint of the URDF", f"use one of {[j.name for j in self.urdf.joints if j.type == 'prismatic']}")
+            if not joint.lower <= value <= joint.upper:
+                raise SpecError(f"overlay.prismatic.{name}", f"{value} m is outside the joint's <limit> [{joint.lower:g}, {joint.upper:g}] m", "give a position within its limits")
+        held: dict[str, float] = {}
+
+        def position(joint: UrdfJoint, chain: tuple[str, ...]) -> float | None:
+            """Where `joint` is held, or None when it moves."""
+            if joint.name in held:
+                return held[joint.name]
+            if joint.name in chain:
+                raise UrdfError(f"joint '{joint.name}': its <mimic> joints follow each other in a loop ({' -> '.join(chain)}); make one of them independent")
+            where = f"joint '{joint.name}'"
+            unit = "m" if joint.type == "prismatic" else "rad"
+            if joint.name in self.overlay.prismatic:
+                value = float(self.overlay.prismatic[joint.name])
+                note = f"{where}: prismatic, held fixed at {value:g} m (overlay.prismatic)"
+            elif joint.mimic is not None and (joint.type == "prismatic" or self.overlay.mimic == "fixed"):
+                master_name, multiplier, offset = joint.mimic
+                if master_name not in joints:
+                    raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; use one of the <joint> names")
+                master = position(joints[master_name], (*chain, joint.name))
+                value = multiplier * (0.0 if master is None else master) + offset
+                note = f"{where}: <mimic> of '{master_name}', held fixed at {value:g} {unit} (where it is with '{master_name}' at {0.0 if master is None else master:g})" + ("" if joint.type == "prismatic" else "; overlay mimic: free lets it move on its own")
+            elif joint.type == "prismatic":
+                value = float(np.clip(0.0, joint.lower, joint.upper))
+                note = f"{where}: prismatic, held fixed at {value:g} m (0 within its limits; comorph has no prismatic joint; overlay.prismatic.{joint.name} sets the position)"
+            else:
+                if joint.mimic is not None:
+                    self.notes.append(f"{where}: <mimic> of '{joint.mimic[0]}' dropped (overlay mimic: free): it moves on its own")
+                return None
+            held[joint.name] = value
+            self.notes.append(note)
+            return value
+
+        for joint in self.urdf.joints:
+            if joint.type != "fixed":
+                position(joint, ())
+        return held
+
+    @staticmethod
+    def _as_fixed(joint: UrdfJoint, value: float) -> UrdfJoint:
+        """The joint as a fixed one at `value`, its motion composed into its origin."""
+        if joint.type == "prismatic":
+            return replace(joint, type="fixed", xyz=joint.xyz + joint.rotation @ (joint.axis * value), mimic=None)
+        return replace(joint, type="fixed", rotation=joint.rotation @ _turn(joint.axis, value), mimic=None)
 
     def _walk(self, link: str) -> None:
         """Depth first in document order: merge fixed children, collect moving joints."""
         host, R_hl, p_hl = self.host_of[link]
-        for joint in (j for j in self.urdf.joints if j.parent == link):
+        for joint in (j for j in self.joints if j.parent == link):
             xyz, R = R_hl @ joint.xyz + p_hl, R_hl @ joint.rotation
+            self.joint_in_host[joint.name] = (xyz, R)
             if joint.type == "fixed":
+                self.fixed[joint.name] = joint
                 self.host_of[joint.child] = (host, R, xyz)
+                self.fixed_path[joint.child] = [*self.fixed_path[link], joint.name]
                 self.hosts[host].add(self.urdf.links[joint.child], R, xyz)
             else:
                 self.host_of[joint.child] = (joint.child, np.eye(3), np.zeros(3))
+                self.fixed_path[joint.child] = []
                 self.hosts[joint.child] = _Host(joint.child)
                 self.hosts[joint.child].add(self.urdf.links[joint.child], np.eye(3), np.zeros(3))
                 self.moving.append(joint)
-                self.joint_in_host[joint.name] = (xyz, R)
             self._walk(joint.child)
 
     # -- design parameters and link frames --
 
-    def design(self) -> dict[str, tuple[str, int, float]]:
-        """joint -> (parameter, URDF axis index, sign of the URDF value), checking ties and bounds."""
-        by_joint: dict[str, tuple[str, int, float]] = {}
+    def design(self) -> dict[str, _Length]:
+        """joint -> its length parameter, checking ties and bounds."""
+        by_joint: dict[str, _Length] = {}
         moving = {j.name: j for j in self.moving}
-        fixed = {j.name for j in self.urdf.joints if j.type == "fixed"}
         self.parameters: dict[str, dict] = {}
+        self.tip: dict[str, _Length] = {}  # host -> the fixed joint on it whose offset is its length
         for name, entry in self.overlay.design.items():
             where = f"overlay.design.{name}"
             joints = [entry.joint] if isinstance(entry.joint, str) else entry.joint
@@ -371,20 +501,26 @@ class _Builder:
             axis = AXES.index(entry.axis)
             values = []
             for joint_name in joints:
-                if joint_name in fixed:
-                    raise SpecError(f"{where}.joint", f"'{joint_name}' is a fixed joint, merged into its parent", "parameterise a revolute or continuous joint")
-                if joint_name not in moving:
-                    raise SpecError(f"{where}.joint", f"unknown joint '{joint_name}'", f"use one of {list(moving)}")
+                joint = moving.get(joint_name) or self.fixed.get(joint_name)
+                if joint is None:
+                    held = f" ('{joint_name}' is held fixed, so name it as a fixed joint: it is one now)" if joint_name in self.held else ""
+                    raise SpecError(f"{where}.joint", f"unknown joint '{joint_name}'{held}", f"use one of {list(moving) + list(self.fixed)}")
                 if joint_name in by_joint:
-                    raise SpecError(f"{where}.joint", f"joint '{joint_name}' already carries parameter '{by_joint[joint_name][0]}'", "give each joint offset one parameter")
-                joint = moving[joint_name]
-                if self.host_of[joint.parent][0] != joint.parent and not np.allclose(self.joint_in_host[joint_name][0], joint.xyz):
-                    raise SpecError(f"{where}.joint", f"joint '{joint_name}' hangs off link '{joint.parent}', which a fixed joint merges into '{self.host_of[joint.parent][0]}' with an offset", "parameterise a joint whose parent link moves by itself")
-                value = self.joint_in_host[joint_name][0][axis]
+                    raise SpecError(f"{where}.joint", f"joint '{joint_name}' already carries parameter '{by_joint[joint_name].parameter}'", "give each joint offset one parameter")
+                host = self.host_of[joint.parent][0]
+                if host != joint.parent:
+                    raise SpecError(f"{where}.joint", f"joint '{joint_name}' hangs off link '{joint.parent}', which a fixed joint merges into '{host}'", f"parameterise a joint on '{host}' itself (the fixed joint that carries '{joint.parent}')")
+                if joint.type == "fixed" and host == self.root:
+                    raise SpecError(f"{where}.joint", f"'{joint_name}' fixes link '{joint.child}' to the base link '{host}', which has no length", "parameterise a joint on a moving link (a fixed joint's offset becomes that link's length)")
+                value = joint.xyz[axis]
                 if abs(value) < 1e-9:
                     raise SpecError(f"{where}.axis", f"joint '{joint_name}' has no {entry.axis} offset in the URDF (a length parameter scales a non-zero offset)", "pick the axis along the link")
-                values.append(abs(value))
-                by_joint[joint_name] = (name, axis, float(np.sign(value)))
+                values.append(float(abs(value)))
+                by_joint[joint_name] = _Length(name, joint_name, axis, float(np.sign(value)))
+                if joint.type == "fixed":
+                    if host in self.tip:
+                        raise SpecError(f"{where}.joint", f"link '{host}' already takes its length from fixed joint '{self.tip[host].joint}' (parameter '{self.tip[host].parameter}')", "parameterise one fixed joint per link")
+                    self.tip[host] = by_joint[joint_name]
             if max(values) - min(values) > 1e-9:
                 raise SpecError(f"{where}.joint", f"ties offsets of different lengths {[round(v, 9) for v in values]}", "tie only joints whose offsets are equal in the URDF")
             value = values[0]
@@ -397,17 +533,17 @@ class _Builder:
             self.parameters[name] = extra.model_dump()
         return by_joint
 
-    def choose_frames(self, by_joint: dict) -> dict[str, str | float]:
+    def choose_frames(self, by_joint: dict[str, _Length]) -> dict[str, str | float]:
         """Each moving link's comorph frame (see the module docstring) and its length."""
         lengths: dict[str, str | float] = {}
         for joint in self.moving:
             link = joint.child
             children = [j for j in self.moving if self.host_of[j.parent][0] == link]
-            with_parameter = [j for j in children if j.name in by_joint]
-            if with_parameter:
-                name, axis, sign = by_joint[with_parameter[0].name]
-                self.hosts[link].frame = _axis_frame(axis, sign)
-                lengths[link] = name
+            lengths_here = [self.tip[link]] if link in self.tip else [by_joint[j.name] for j in children if j.name in by_joint]
+            if lengths_here:
+                first = lengths_here[0]
+                self.hosts[link].frame = _axis_frame(first.axis, first.sign)
+                lengths[link] = first.parameter
                 continue
             direction = None
             for child in children:
@@ -424,6 +560,25 @@ class _Builder:
             host.frame = _axis_frame(axis, float(np.sign(direction[axis])))
             lengths[link] = float(max(abs(direction[axis]), MIN_DRAWN_SIZE))
         return lengths
+
+    # -- what follows a fixed joint's length parameter --
+
+    def beyond_tip(self, link: str) -> bool:
+        """Whether URDF link `link` lies beyond the fixed joint whose offset is its host's length
+        (so it moves with that length: it sits at the host's 'end')."""
+        host = self.host_of[link][0]
+        return host in self.tip and self.tip[host].joint in self.fixed_path[link]
+
+    def tip_links(self, host: str) -> set[str]:
+        return {link for link, (h, _, _) in self.host_of.items() if h == host and self.beyond_tip(link)}
+
+    def placed(self, link: str, local: np.ndarray) -> tuple[str, list[float]]:
+        """(anchor, offset) of a point at `local` in its host's comorph frame: from the host's end
+        when `link` lies beyond its length's fixed joint, else from its start."""
+        host = self.host_of[link][0]
+        if self.beyond_tip(link):
+            return "end", _floats(local - np.array([self.parameters[self.tip[host].parameter]["value"], 0.0, 0.0]))
+        return "start", _floats(local)
 
     # -- points given in URDF link frames --
 
@@ -444,20 +599,19 @@ class _Builder:
         F = self.hosts[host].frame
         named = [v for v in offset if isinstance(v, str)]
         if not named:
-            local = F.T @ (R_hl @ np.array(offset, dtype=float) + p_hl)
-            converted: list = _floats(local)
+            anchor, converted = self.placed(link, F.T @ (R_hl @ np.array(offset, dtype=float) + p_hl))
         else:
             if link != host:
-                raise SpecError(f"{where}.offset", f"names parameter '{named[0]}' on link '{link}', which a fixed joint merges into '{host}'", f"put the point on '{host}' (offsets in its URDF frame)")
-            converted = [None, None, None]
+                raise SpecError(f"{where}.offset", f"names parameter '{named[0]}' on link '{link}', which a fixed joint merges into '{host}'", f"put the point on '{host}' (offsets in its URDF frame), or make the fixed joint's offset a design: entry")
+            anchor, converted = "start", [None, None, None]
             for k in range(3):  # F is a signed permutation: comorph axis k is +-URDF axis i
                 i = int(np.argmax(np.abs(F[:, k])))
                 value, sign = offset[i], F[i, k]
                 if isinstance(value, str) and sign < 0:
-                    raise SpecError(f"{where}.offset[{i}]", f"parameter '{value}' lies along -{AXES[k]} of link '{host}''s comorph frame, so it would change sign", "give this coordinate as a number")
+                    raise SpecError(f"{where}.offset[{i}]", f"parameter '{value}' lies along -{AXES[k]} of link '{host}''s comorph frame, so it would change sign", "give this coordinate as a number, or make the offset of a fixed joint to this point a design: entry")
                 converted[k] = value if isinstance(value, str) else float(sign * value)
         entry["link"] = self.base_name if host == self.root else host
-        entry["anchor"] = "start"
+        entry["anchor"] = anchor
         entry["offset"] = converted
         return entry
 
@@ -481,7 +635,7 @@ class _Builder:
         data["base"] = self._base_entry()
         data["parameters"] = self.parameters
         data["links"] = links
-        data["payloads"] = [self.point(p, f"overlay.payloads[{k}]") for k, p in enumerate(overlay.payloads)]
+        data["payloads"] = [self.point(p, f"overlay.payloads[{k}]") for k, p in enumerate(overlay.payloads)] + self._tip_payloads()
         data["end_effectors"] = [self.point(e, f"overlay.end_effectors[{k}]") for k, e in enumerate(overlay.end_effectors)]
         data["actuators"] = self._actuators()
         if overlay.actuator_groups:
@@ -494,32 +648,66 @@ class _Builder:
             data["tasks"] = {name: self._task(task) for name, task in overlay.tasks.items()}
         return data
 
-    def _link_entry(self, joint: UrdfJoint, by_joint, lengths, scaling) -> dict:
+    def _tip_payloads(self) -> list[dict]:
+        """The mass beyond each length-carrying fixed joint, as a point mass at the link's end (so it
+        moves with the length; its rotational inertia stays in the link's, where it does not depend
+        on where the mass sits)."""
+        payloads = []
+        for host, length in self.tip.items():
+            mass, com, _ = self.hosts[host].com_and_inertia(self.tip_links(host))
+            if mass > 0:
+                child = self.fixed[length.joint].child
+                payloads.append({"name": f"{child}_mass", "link": host, "anchor": "end", "offset": _floats(com - np.array([self.parameters[length.parameter]["value"], 0.0, 0.0])), "mass": float(mass)})
+        return payloads
+
+    def _body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, com and inertia (comorph frame) of a host's body: everything merged into it,
+        except that the mass beyond its length's fixed joint is a payload (see _tip_payloads)."""
+        if host not in self.tip:
+            mass, com, inertia = self.hosts[host].com_and_inertia()
+        else:
+            beyond = self.tip_links(host)
+            mass, com, inertia = self.hosts[host].com_and_inertia({link.name for link, _, _ in self.hosts[host].parts} - beyond)
+            inertia = inertia + self.hosts[host].com_and_inertia(beyond)[2]
+        merged = [link.name for link, _, _ in self.hosts[host].parts if link.name != host]
+        where = f"link '{host}'" + (f" (with {', '.join(repr(m) for m in merged[:4])}{' and more' if len(merged) > 4 else ''} fixed to it)" if merged else "")
+        inertia = np.where(np.abs(inertia) < INERTIA_ROUNDING, 0.0, inertia)  # the rounding of merging point masses
+        if mass <= 0:
+            reason = f"has all of its mass beyond fixed joint '{self.tip[host].joint}', whose offset is its length" if host in self.tip and self.hosts[host].mass > 0 else "has no mass (no <inertial>, nor on the links fixed to it)"
+            raise UrdfError(f"{where}: {reason}; every moving link needs a mass: add an <inertial>" + ("" if host not in self.tip else " or parameterise another joint"))
+        if not _rigid(inertia):
+            culprits = [link for link, _, _ in self.hosts[host].parts if not _rigid(link.inertia)]
+            moments = np.linalg.eigvalsh(culprits[0].inertia if culprits else inertia).round(12).tolist()
+            named = f"link '{culprits[0].name}'" + (f" (merged into '{host}')" if culprits[0].name != host else "") if culprits else where
+            raise UrdfError(f"{named}: its <inertia> is not a rigid body's (principal moments {moments}: each must be at least 0 and at most the sum of the other two); fix the <inertia> in the URDF")
+        return mass, com, inertia
+
+    def _link_entry(self, joint: UrdfJoint, by_joint: dict[str, _Length], lengths, scaling) -> dict:
         link = joint.child
         host = self.hosts[link]
-        if host.mass <= 0:
-            raise UrdfError(f"link '{link}': has no mass (no <inertial>, nor on the links fixed to it); every moving link needs one: add an <inertial>")
+        mass, com, inertia = self._body(link)
         parent_host = self.host_of[joint.parent][0]
         F_parent, F = self.hosts[parent_host].frame, host.frame
         xyz, R = self.joint_in_host[joint.name]
-        offset: list = _floats(F_parent.T @ xyz)
+        anchor, offset = self.placed(joint.parent, F_parent.T @ xyz)
+        offset: list = list(offset)
         if joint.name in by_joint:
-            name, axis, sign = by_joint[joint.name]
-            k = int(np.argmax(np.abs(F_parent[axis, :])))  # the comorph axis along URDF axis `axis`
-            if F_parent[axis, k] * sign < 0:
-                raise SpecError(f"overlay.design.{name}", f"joint '{joint.name}''s offset runs along -{AXES[k]} of link '{parent_host}''s comorph frame, and a spec parameter cannot enter with a minus sign", "parameterise offsets that point the same way as the link's other parameters (on the base: along +x, +y or +z)")
-            offset[k] = name
+            length = by_joint[joint.name]
+            k = int(np.argmax(np.abs(F_parent[length.axis, :])))  # the comorph axis along URDF axis `axis`
+            if F_parent[length.axis, k] * length.sign < 0:
+                frame_of = "the base, whose frame is the world's" if parent_host == self.root else f"link '{parent_host}', whose frame another parameter of it sets"
+                raise SpecError(f"overlay.design.{length.parameter}", f"joint '{joint.name}''s <origin xyz> runs along -{AXES[k]} of {frame_of}, and a spec parameter cannot enter with a minus sign", "parameterise offsets of one link that point the same way (on the base: along +x, +y or +z)")
+            offset[k] = length.parameter
         rotation = F_parent.T @ R @ F
-        com, inertia = host.com_and_inertia()
         mode = scaling if isinstance(scaling, str) else scaling.get(link, "kept")
-        size = _drawn_size(host.mass, inertia)
+        size = _drawn_size(mass, inertia)
         entry = {
             "name": link,
             "parent": self.base_name if parent_host == self.root else parent_host,
             "joint": {
                 "name": joint.name,
                 "axis": _floats(F.T @ joint.axis),
-                "anchor": "start",
+                "anchor": anchor,
                 "offset": offset,
                 "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation))),
                 "lower_deg": round(float(np.rad2deg(joint.lower)), 10),
@@ -529,27 +717,44 @@ class _Builder:
             "length": lengths[link],
             "width": size[1],
             "height": size[2],
-            "mass": float(host.mass),
+            "mass": float(mass),
             "com": _floats(com),
             "inertia": _inertia_entries(inertia),
         }
         if mode == "box" and isinstance(lengths[link], str):
             entry["inertia_scaling"] = "box"
             entry["inertia_length"] = self.parameters[lengths[link]]["value"]  # the URDF's length
+        visuals = self._visuals(link)
+        if visuals:
+            entry["visual"] = visuals
         return entry
+
+    def _visuals(self, host: str) -> list[dict]:
+        """The meshes of a host and of the links merged into it, placed in its comorph frame."""
+        F = self.hosts[host].frame
+        visuals = []
+        for link, R, p in self.hosts[host].parts:
+            for visual in link.visuals:
+                anchor, offset = self.placed(link.name, F.T @ (R @ visual.position + p))
+                rotation = F.T @ R @ visual.rotation
+                visuals.append({"mesh": str(visual.mesh), "scale": _floats(visual.scale), "anchor": anchor, "offset": offset, "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation)))})
+        return visuals
 
     def _base_entry(self) -> dict:
         base = self.overlay.base if isinstance(self.overlay.base, OverlayBase) else OverlayBase(type=self.overlay.base)
         entry: dict = {"name": self.base_name, "type": base.type}
+        visuals = self._visuals(self.root)
+        if visuals:
+            entry["visual"] = visuals
         if base.type == "fixed":
             return entry
         host = self.hosts[self.root]
         if host.mass <= 0:
             raise UrdfError(f"link '{self.root}': a floating base needs the root link's mass; add an <inertial> to it")
-        com, inertia = host.com_and_inertia()
-        size = _drawn_size(host.mass, inertia)
+        mass, com, inertia = host.com_and_inertia()
+        size = _drawn_size(mass, inertia)
         entry.update(
-            length=size[0], width=size[1], height=size[2], mass=float(host.mass), com=_floats(com), inertia=_inertia_entries(inertia),
+            length=size[0], width=size[1], height=size[2], mass=float(mass), com=_floats(com), inertia=_inertia_entries(inertia),
             pitch_limit_deg=base.pitch_limit_deg, optimize_trajectory=base.optimize_trajectory,
         )
         return entry
@@ -557,9 +762,20 @@ class _Builder:
     def _actuators(self) -> list[dict]:
         overlay, urdf = self.overlay, self.urdf
         joints = [j.name for j in self.moving]
-        from_urdf = bool(urdf.transmission_joints or urdf.linear_actuators)
+        transmissions: list[tuple[str, str]] = []
+        motors = [motor for _, motor, joint in urdf.transmission_joints if joint in joints]
+        for name, motor, joint in urdf.transmission_joints:
+            if joint not in joints:
+                why = "is held fixed" if joint in self.held else "is fixed" if joint in self.fixed else "is not a joint of the URDF"
+                self.notes.append(f"transmission '{name}': joint '{joint}' {why}; transmission ignored")
+            elif motors.count(motor) > 1:  # one motor through a coupling comorph does not model: a servo per joint
+                transmissions.append((f"{joint}_motor", joint))
+                self.notes.append(f"transmission '{name}': actuator '{motor}' drives {motors.count(motor)} joints; '{joint}' gets its own servo '{joint}_motor'")
+            else:
+                transmissions.append((motor, joint))
+        from_urdf = bool(transmissions or urdf.linear_actuators)
         if overlay.rotary is None:
-            rotary = [(name, joint) for name, joint in urdf.transmission_joints] if from_urdf else [(f"{j}_motor", j) for j in joints]
+            rotary = transmissions if from_urdf else [(f"{j}_motor", j) for j in joints]
         elif overlay.rotary == "all":
             rotary = [(f"{j}_motor", j) for j in joints]
         elif overlay.rotary == "none":
@@ -568,9 +784,9 @@ class _Builder:
             rotary = [(f"{j}_motor", j) for j in overlay.rotary]
         efforts = {j.name: j.effort for j in self.moving}
         actuators = []
-        for name, joint in rotary:
+        for k, (name, joint) in enumerate(rotary):
             if joint not in joints:
-                raise SpecError("overlay.rotary", f"unknown joint '{joint}'", f"use revolute or continuous joints of the URDF: {joints}")
+                raise SpecError(f"overlay.rotary[{k}]", f"unknown joint '{joint}'", f"use revolute or continuous joints of the URDF: {joints}")
             actuators.append({"type": "rotary", "name": name, "joint": joint, **_torque_limit(efforts[joint])})
         listed = overlay.actuators if overlay.actuators is not None else urdf.linear_actuators
         source = "overlay.actuators" if overlay.actuators is not None else "comorph:linear_actuator"
@@ -602,6 +818,14 @@ class _Builder:
         return task
 
 
+def _rigid(tensor: np.ndarray) -> bool:
+    """Whether an inertia tensor (about the com) is a rigid body's: principal moments at least 0,
+    each at most the sum of the other two (the spec's test, with its tolerances)."""
+    moments = np.linalg.eigvalsh(tensor)
+    scale = max(abs(moments).max(), 1e-300)
+    return not (moments[0] < -1e-12 * scale or moments[0] + moments[1] < moments[2] * (1 - 1e-9))
+
+
 def _torque_limit(effort: float | None) -> dict:
     """A rotary actuator's torque_limit from its joint's URDF <limit effort> (none if not rated)."""
     return {} if effort is None else {"torque_limit": float(effort)}
@@ -623,31 +847,50 @@ def _drawn_size(mass: float, inertia: np.ndarray) -> list[float]:
     return [float(max(np.sqrt(max(s, 0.0)), MIN_DRAWN_SIZE)) for s in squares]
 
 
+@dataclass
+class Imported:
+    """An imported spec: as plain data (what is written), parsed, and the notes of the import
+    (one line each: what was held fixed, ignored or read in a particular way)."""
+
+    data: dict
+    spec: Spec
+    notes: list[str]
+    held: dict[str, float]  # joint -> the position (rad or m) it is held fixed at
+
+
 def import_urdf(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path | None = None) -> dict:
     """The spec (plain data, validated) of a URDF with its overlay; paths in it are relative to
     `out_path`'s directory (default: the overlay's)."""
-    return _imported(urdf_path, overlay_path, out_path)[0]
+    return imported(urdf_path, overlay_path, out_path).data
 
 
-def _imported(urdf_path, overlay_path, out_path) -> tuple[dict, Spec]:
-    """(the spec as plain data, the same parsed) of a URDF with its overlay."""
+def imported(urdf_path, overlay_path, out_path=None) -> Imported:
+    """The spec of a URDF with its overlay, checked as `comorph optimize` checks it (parsed, and
+    its robot built), with the import's notes."""
     urdf = read_urdf(urdf_path)
     overlay = read_overlay(overlay_path)
     overlay_dir = Path(overlay_path).resolve().parent
     out_dir = Path(out_path).resolve().parent if out_path is not None else overlay_dir
-    data = _Builder(urdf, overlay, overlay_dir, out_dir).spec_data()
+    builder = _Builder(urdf, overlay, overlay_dir, out_dir)
+    data = builder.spec_data()
     spec = parse_spec(data, source="imported spec", directory=out_dir)  # the same checks as any spec
-    return data, spec
+    try:
+        build_robot(spec)  # what optimize checks next (every parameter used)
+    except SpecError as error:
+        if error.field.startswith("parameters.") and error.field[len("parameters."):] in overlay.parameters:
+            raise SpecError(f"overlay.{error.field}", "is declared but not used by any actuator, payload or end effector", "use it in a point's offset, or make a joint's offset a parameter under design: (fixed joints too)") from None
+        raise
+    return Imported(data, spec, builder.notes, builder.held)
 
 
-def write_imported_spec(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path) -> Spec:
-    """Import and write the spec YAML; returns it parsed."""
+def write_imported_spec(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path) -> Imported:
+    """Import and write the spec YAML; returns the import."""
     out_path = Path(out_path)
-    data, spec = _imported(urdf_path, overlay_path, out_path)
+    result = imported(urdf_path, overlay_path, out_path)
     header = f"# Written by comorph import-urdf from {Path(urdf_path).name} and {Path(overlay_path).name}.\n# Link frames are the URDF's, turned so x runs along each link; see comorph.model.urdf_import.\n"
     try:
         out_path.parent.mkdir(parents=True, exist_ok=True)
-        out_path.write_text(header + yaml.safe_dump(data, sort_keys=False))
+        out_path.write_text(header + yaml.safe_dump(result.data, sort_keys=False))
     except OSError as error:  # only the writing: reading the inputs reports its own errors
         raise ComorphError(f"--out: cannot write {out_path} ({error.strerror}); give a writable path") from None
-    return spec
+    return result
