@@ -79,11 +79,11 @@ def example_robot_data_robots() -> Path | None:
 
 
 REASONS = [  # (pattern of a refusal's line, the reason in the table)
-    (r"has no mass", "a moving link without mass (no <inertial>)"),
-    (r"<inertia> is not a rigid body's", "an <inertia> that is not a rigid body's"),
-    (r"<mimic joint=\"[^\"]*\"> names an unknown joint", "a <mimic> naming a joint the URDF lacks"),
+    (r"has no mass", "a moving link without mass (no `<inertial>`)"),
+    (r"<inertia> is not a rigid body's", "an `<inertia>` that is not a rigid body's"),
+    (r"<mimic joint=\"[^\"]*\"> names an unknown joint", "a `<mimic>` naming a joint the URDF lacks"),
     (r"comorph needs at least one revolute or continuous joint", "no joint that moves (a single body)"),
-    (r"type '[a-z]+' is not supported", "a planar or floating <joint>"),
+    (r"type '[a-z]+' is not supported", "a planar or floating `<joint>`"),
 ]
 
 
@@ -246,10 +246,15 @@ def table(rows: list[Row]) -> str:
     matched = sum(r.matches for r in imported_rows)
     with_design = sum(bool(r.design_joint) and not r.design_refused and r.matches for r in imported_rows)
     design_refused = [r for r in imported_rows if r.design_refused]
-    lines.append(f"| imported, dynamics match Pinocchio's, problem builds | {matched} |")
+    worst = max([r.torque_error for r in imported_rows] + [r.design_error for r in imported_rows if r.design_joint and not r.design_refused], default=0.0)
+    lines.append(f"| imported, dynamics match Pinocchio's (largest torque difference {worst:.1e} relative), problem builds | {matched} |")
     lines.append(f"| of these, also with a fixed joint's offset as a design parameter (moved 25 %, matched again) | {with_design} |")
+    without = sum(not r.design_joint for r in imported_rows)
+    if without:
+        lines.append(f"| of these, without a fixed joint on a moving link to parameterise | {without} |")
     if design_refused:
-        lines.append(f"| of these, that design parameter refused with one line | {len(design_refused)} ({', '.join(Path(r.urdf).name for r in design_refused)}: {design_refused[0].design_problem[len('refused: '):]}) |")
+        reason = reason_of(design_refused[0].design_problem)
+        lines.append(f"| of these, that design parameter refused with one line ({reason} once the mass beyond it is a payload) | {len(design_refused)} ({', '.join(Path(r.urdf).name for r in design_refused)}) |")
     if matched != len(imported_rows):
         lines.append(f"| imported, but a check failed | {len(imported_rows) - matched} |")
     reasons: dict[str, list[str]] = {}

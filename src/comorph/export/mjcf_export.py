@@ -29,6 +29,10 @@
   then stays closed to about 1 micrometre. The armature's torque, I * (crank or coupler angular
   acceleration), is about 1e-4 of the servo torques of the bundled arm.
 - End effectors are sites named `end_effector_<name>`.
+- Visual meshes (a spec's `visual`, e.g. from an imported URDF), when asked for (`write_mjcf`
+  does; the physics replay does not need them): a mesh asset per file (absolute path; a DAE,
+  which MuJoCo cannot read, converted to STL by trimesh into `mesh_dir`), drawn by a geom that
+  neither collides nor has mass (group 1), in place of the link's box, which stays in group 3.
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ from comorph.export.design_bodies import (
     design_bodies,
 )
 from comorph.export.urdf_export import number, vector
+from comorph.export.visuals import PlacedMesh, mesh_triangles, placed_meshes
 from comorph.model.robot import Robot
 from comorph.model.spatial import rotation_quaternion
 
@@ -105,10 +110,12 @@ def end_effector_site(name: str) -> str:
     return f"end_effector_{name}"
 
 
-def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMESTEP, contacts: Contacts | None = None) -> str:
-    """The MJCF of `robot` at `design`; with `contacts`, foot spheres and a ground plane."""
+def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMESTEP, contacts: Contacts | None = None, mesh_dir: Path | None = None) -> str:
+    """The MJCF of `robot` at `design`; with `contacts`, foot spheres and a ground plane; with
+    `mesh_dir`, the spec's visual meshes (DAE files converted to STL there)."""
     bodies = design_bodies(robot, design)
     root = ET.Element("mujoco", {"model": bodies.name})
+    meshes = _mesh_assets(root, placed_meshes(robot, design), mesh_dir) if mesh_dir is not None else {}
     root.append(ET.Comment(" written by comorph: SI units, link frames at their joints, boxes along local x "))
     ET.SubElement(root, "compiler", {"angle": "radian", "inertiafromgeom": "false", "autolimits": "true"})
     ET.SubElement(root, "option", {"timestep": number(timestep), "gravity": vector(bodies.gravity)})
@@ -123,14 +130,16 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
         ET.SubElement(worldbody, "geom", {**ground, "contype": "0", "conaffinity": "1", "condim": "3", "friction": friction})
     sites = _sites_by_link(bodies)
     if bodies.floating_base is None:
-        _append_contents(worldbody, bodies.base, bodies, sites, feet)
+        _append_meshes(worldbody, meshes.get(bodies.base, []))
+        _append_contents(worldbody, bodies.base, bodies, sites, feet, meshes)
     else:
         base = bodies.floating_base
         body = ET.SubElement(worldbody, "body", {"name": base.name})
         ET.SubElement(body, "freejoint", {"name": FREE_JOINT})
         _append_inertial(body, base.mass, base.com, base.inertia_com)
-        ET.SubElement(body, "geom", {"type": "box", "size": vector([base.length / 2, base.width / 2, base.height / 2])})
-        _append_contents(body, base.name, bodies, sites, feet)
+        ET.SubElement(body, "geom", {"type": "box", "size": vector([base.length / 2, base.width / 2, base.height / 2]), **_box_group(meshes.get(base.name))})
+        _append_meshes(body, meshes.get(base.name, []))
+        _append_contents(body, base.name, bodies, sites, feet, meshes)
     fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
     if fourbars:
         equality = ET.SubElement(root, "equality")
@@ -177,7 +186,48 @@ def _append_inertial(body: ET.Element, mass: float, com, inertia: np.ndarray) ->
     ET.SubElement(body, "inertial", {"pos": vector(com), "mass": number(mass), "fullinertia": vector(full)})
 
 
-def _append_contents(body: ET.Element, link: str, bodies: DesignBodies, sites: dict, feet: list[str]) -> None:
+def _mesh_assets(root: ET.Element, placed: list[PlacedMesh], mesh_dir: Path) -> dict[str, list[tuple[str, PlacedMesh]]]:
+    """An <asset><mesh> per file and scale (MuJoCo reads STL and OBJ; a DAE becomes an STL in
+    mesh_dir); link -> [(asset name, placed mesh)]. A file trimesh cannot read is left out."""
+    by_link: dict[str, list[tuple[str, PlacedMesh]]] = {}
+    assets: dict[tuple[Path, tuple], str] = {}
+    asset = None
+    for mesh in placed:
+        key = (mesh.file, tuple(mesh.scale))
+        if key not in assets:
+            file = mesh.file
+            if file.suffix.lower() not in (".stl", ".obj"):
+                triangles = mesh_triangles(file)
+                if triangles is None:
+                    continue
+                file = _as_stl(triangles, Path(mesh_dir) / f"{len(assets)}_{file.stem}.stl")
+            if asset is None:
+                asset = ET.SubElement(root, "asset")
+            assets[key] = f"mesh{len(assets)}_{mesh.file.stem}"
+            ET.SubElement(asset, "mesh", {"name": assets[key], "file": str(file.resolve()), "scale": vector(mesh.scale), "inertia": "shell"})
+        by_link.setdefault(mesh.link, []).append((assets[key], mesh))
+    return by_link
+
+
+def _as_stl(triangles: tuple[np.ndarray, np.ndarray], path: Path) -> Path:
+    import trimesh  # only when a DAE is converted
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    trimesh.Trimesh(*triangles, process=False).export(path)
+    return path
+
+
+def _box_group(meshes) -> dict[str, str]:
+    """A box drawn by default, or hidden in group 3 when meshes draw its link."""
+    return {"group": "3"} if meshes else {}
+
+
+def _append_meshes(body: ET.Element, meshes: list[tuple[str, PlacedMesh]]) -> None:
+    for name, mesh in meshes:
+        ET.SubElement(body, "geom", {"type": "mesh", "mesh": name, "pos": vector(mesh.position), "quat": vector(rotation_quaternion(mesh.rotation)), "mass": "0", "group": "1", "rgba": "0.75 0.75 0.78 1"})
+
+
+def _append_contents(body: ET.Element, link: str, bodies: DesignBodies, sites: dict, feet: list[str], meshes: dict) -> None:
     """What hangs on one link's body: its sites, foot spheres, four-bars whose servo it holds, child links."""
     for site in sites.get(link, []):
         ET.SubElement(body, "site", site)
@@ -189,7 +239,7 @@ def _append_contents(body: ET.Element, link: str, bodies: DesignBodies, sites: d
         if isinstance(act, FourBarBody) and act.servo.link == link:
             _append_linkage(body, act, bodies)
     for child in bodies.children(link):
-        _append_body(body, child, bodies, sites, feet)
+        _append_body(body, child, bodies, sites, feet, meshes)
 
 
 def _append_linkage(parent: ET.Element, act: FourBarBody, bodies: DesignBodies) -> None:
@@ -216,17 +266,19 @@ def _append_bar(body: ET.Element, joint: str, axis: np.ndarray, tip: np.ndarray,
     ET.SubElement(body, "geom", {"type": "capsule", "fromto": vector([0.0, 0.0, 0.0, *tip]), "size": number(BAR_RADIUS), "rgba": "0.9 0.6 0.2 1"})
 
 
-def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict, feet: list[str]) -> None:
+def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict, feet: list[str], meshes: dict) -> None:
     body = ET.SubElement(parent, "body", {"name": link.name, "pos": vector(link.joint_origin), "quat": vector(rotation_quaternion(link.joint_rotation))})
     _append_inertial(body, link.mass, link.com, link.inertia_com)
     ET.SubElement(body, "joint", {"name": link.joint_name, "type": "hinge", "axis": vector(link.joint_axis), "range": vector([link.joint_lower, link.joint_upper])})
-    ET.SubElement(body, "geom", {"type": "box", "pos": vector([link.length / 2, 0.0, 0.0]), "size": vector([link.length / 2, link.width / 2, link.height / 2])})
-    _append_contents(body, link.name, bodies, sites, feet)
+    ET.SubElement(body, "geom", {"type": "box", "pos": vector([link.length / 2, 0.0, 0.0]), "size": vector([link.length / 2, link.width / 2, link.height / 2]), **_box_group(meshes.get(link.name))})
+    _append_meshes(body, meshes.get(link.name, []))
+    _append_contents(body, link.name, bodies, sites, feet, meshes)
 
 
 def write_mjcf(robot: Robot, design: np.ndarray, path: str | Path, timestep: float = DEFAULT_TIMESTEP, contacts: Contacts | None = None) -> Path:
+    """The MJCF file, with the spec's visual meshes (converted ones in `<stem>_meshes/` beside it)."""
     path = Path(path)
-    path.write_text(mjcf_text(robot, design, timestep, contacts))
+    path.write_text(mjcf_text(robot, design, timestep, contacts, mesh_dir=path.parent / f"{path.stem}_meshes"))
     return path
 
 

@@ -13,6 +13,9 @@ limits and no transmission, since the servo turns the crank, not the joint. A fl
 the root link with its box inertia and base payloads; URDF has no floating joint, a floating root
 is how it says so (Pinocchio: `buildModelFromXML(text, pin.JointModelFreeFlyer())`), and a
 `<comorph:floating_base>` element names the link and comorph's six base coordinates.
+
+A link with visual meshes (a spec's `visual`, e.g. from an imported URDF) has them as its
+`<visual>` elements (absolute file paths), in place of its box; the box stays its `<collision>`.
 """
 
 from __future__ import annotations
@@ -30,7 +33,9 @@ from comorph.export.design_bodies import (
     RotaryActuatorBody,
     design_bodies,
 )
+from comorph.export.visuals import PlacedMesh, placed_meshes
 from comorph.model.robot import Robot
+from comorph.model.spatial import rotation_rpy
 from comorph.problem.problem import CoDesignProblem
 
 COMORPH_NAMESPACE = "urn:comorph"
@@ -66,6 +71,9 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
     """The URDF of `robot` at `design`. Without ratings, effort and velocity are written as 0
     (comorph's model has no such limits); `motion_ratings` gives the needs of a motion."""
     bodies = design_bodies(robot, design)
+    meshes: dict[str, list[PlacedMesh]] = {}
+    for mesh in placed_meshes(robot, design):
+        meshes.setdefault(mesh.link, []).append(mesh)
     ET.register_namespace("comorph", COMORPH_NAMESPACE)
     root = ET.Element("robot", {"name": bodies.name})
     root.append(ET.Comment(" written by comorph: SI units, link frames at their joints, boxes along local x "))
@@ -80,11 +88,13 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
         ))
         ET.SubElement(root, f"{{{COMORPH_NAMESPACE}}}floating_base", {"link": body.name, "coordinates": "x y z yaw pitch roll", "rotation": "Rz(yaw) Ry(pitch) Rx(roll)"})
         _append_inertial(base, body.mass, body.com, body.inertia_com)
-        _append_box(base, np.zeros(3), [body.length, body.width, body.height])
+        _append_box(base, np.zeros(3), [body.length, body.width, body.height], meshes.get(bodies.base, []))
+    elif bodies.base in meshes:
+        _append_meshes(base, meshes[bodies.base])
     for link in bodies.links:
         element = ET.SubElement(root, "link", {"name": link.name})
         _append_inertial(element, link.mass, link.com, link.inertia_com)
-        _append_box(element, [link.length / 2, 0.0, 0.0], [link.length, link.width, link.height])
+        _append_box(element, [link.length / 2, 0.0, 0.0], [link.length, link.width, link.height], meshes.get(link.name, []))
     for i, link in enumerate(bodies.links):
         joint = ET.SubElement(root, "joint", {"name": link.joint_name, "type": "revolute"})
         ET.SubElement(joint, "parent", {"link": link.parent})
@@ -109,12 +119,22 @@ def _append_inertial(element: ET.Element, mass: float, com, inertia: np.ndarray)
     ET.SubElement(inertial, "inertia", {k: number(v) for k, v in entries.items()})
 
 
-def _append_box(element: ET.Element, centre, size) -> None:
-    for tag in ("visual", "collision"):
+def _append_box(element: ET.Element, centre, size, meshes: list[PlacedMesh]) -> None:
+    """The box as collision, and as visual unless the link has meshes, which are then its visuals."""
+    for tag in ("collision",) if meshes else ("visual", "collision"):
         shape = ET.SubElement(element, tag)
         ET.SubElement(shape, "origin", {"xyz": vector(centre), "rpy": "0 0 0"})
         geometry = ET.SubElement(shape, "geometry")
         ET.SubElement(geometry, "box", {"size": vector(size)})
+    _append_meshes(element, meshes)
+
+
+def _append_meshes(element: ET.Element, meshes: list[PlacedMesh]) -> None:
+    for mesh in meshes:
+        visual = ET.SubElement(element, "visual")
+        ET.SubElement(visual, "origin", {"xyz": vector(mesh.position), "rpy": vector(rotation_rpy(mesh.rotation))})
+        geometry = ET.SubElement(visual, "geometry")
+        ET.SubElement(geometry, "mesh", {"filename": str(mesh.file), "scale": vector(mesh.scale)})
 
 
 def _append_actuators(root: ET.Element, bodies: DesignBodies) -> None:

@@ -439,7 +439,7 @@ class _Builder:
             elif joint.mimic is not None and (joint.type == "prismatic" or self.overlay.mimic == "fixed"):
                 master_name, multiplier, offset = joint.mimic
                 if master_name not in joints:
-                    raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; use one of the <joint> names")
+                    raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; name one of the URDF's <joint> elements, or let it move on its own with mimic: free in the overlay")
                 master = position(joints[master_name], (*chain, joint.name))
                 value = multiplier * (0.0 if master is None else master) + offset
                 note = f"{where}: <mimic> of '{master_name}', held fixed at {value:g} {unit} (where it is with '{master_name}' at {0.0 if master is None else master:g})" + ("" if joint.type == "prismatic" else "; overlay mimic: free lets it move on its own")

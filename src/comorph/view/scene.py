@@ -1,6 +1,7 @@
 """The 3-D scene of a run as plain numbers: per frame, the primitives that draw each design.
 
-A primitive is a box (a link or a floating base body), a rod (a cylinder between two points: a
+A primitive is a box (a link or a floating base body), a mesh (a link's visual mesh, from an
+imported URDF, drawn instead of its box), a rod (a cylinder between two points: a
 linear actuator, its horns, a four-bar's crank, coupler and rocker arm, a servo along its axis),
 a marker (a sphere: joints, payloads, end effectors, targets) or an arrow (a contact force).
 Every position is in world coordinates, from the Robot's own symbolic kinematics (`_link_poses`,
@@ -13,10 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from comorph.export.visuals import PlacedMesh, placed_meshes
 from comorph.model.robot import Robot
 from comorph.problem.problem import CoDesignProblem
 from comorph.record.run_points import load_run_points
@@ -35,6 +38,15 @@ class Box:
 
     def corners(self) -> np.ndarray:
         return self.centre + (_CORNERS * self.size) @ self.rotation.T
+
+
+@dataclass(frozen=True)
+class Mesh:
+    name: str  # "mesh:<link>" (or "mesh:<base>")
+    file: Path  # STL, OBJ or DAE (comorph.export.visuals.mesh_triangles reads it)
+    scale: np.ndarray  # (3,) of the file's vertices
+    position: np.ndarray  # (3,) world, of the mesh's origin
+    rotation: np.ndarray  # (3, 3): the mesh's axes in world (columns)
 
 
 @dataclass(frozen=True)
@@ -70,14 +82,15 @@ class Primitives:
     """Everything drawn of one design in one pose."""
 
     boxes: list[Box] = field(default_factory=list)
+    meshes: list[Mesh] = field(default_factory=list)
     rods: list[Rod] = field(default_factory=list)
     markers: list[Marker] = field(default_factory=list)
     arrows: list[Arrow] = field(default_factory=list)
 
-    def all(self) -> list[Box | Rod | Marker | Arrow]:
-        return [*self.boxes, *self.rods, *self.markers, *self.arrows]
+    def all(self) -> list[Box | Mesh | Rod | Marker | Arrow]:
+        return [*self.boxes, *self.meshes, *self.rods, *self.markers, *self.arrows]
 
-    def of_kind(self, kind: str) -> list[Box | Rod | Marker | Arrow]:
+    def of_kind(self, kind: str) -> list[Box | Mesh | Rod | Marker | Arrow]:
         """The primitives whose name starts with `kind:` (for example "actuator")."""
         return [p for p in self.all() if p.name.split(":", 1)[0] == kind]
 
@@ -85,6 +98,7 @@ class Primitives:
         """(n, 3) every point that bounds the drawing (box corners, rod ends, markers, arrows)."""
         parts = [np.zeros((0, 3))]
         parts += [b.corners() for b in self.boxes]
+        parts += [m.position[None] for m in self.meshes]
         parts += [np.stack([r.start, r.end]) for r in self.rods]
         parts += [m.position[None] for m in self.markers]
         parts += [np.stack([a.start, a.end]) for a in self.arrows]
@@ -126,6 +140,12 @@ def pose_function(robot: Robot) -> ca.Function:
     ]
     names = ["link_rotations", "link_origins", "base_rotation", "base_origin", "link_lengths", "attach", "horn_feet", "fourbar", "payloads", "effectors"]
     return ca.Function("scene_pose", [robot.q, robot.p], outputs, ["q", "p"], names)
+
+
+@lru_cache(maxsize=16)
+def design_meshes(robot: Robot, design: tuple[float, ...]) -> list[PlacedMesh]:
+    """The spec's visual meshes in their link frames at a design (once per design, not per frame)."""
+    return placed_meshes(robot, np.array(design))
 
 
 @dataclass(frozen=True)
@@ -210,6 +230,11 @@ def pose_primitives(robot: Robot, q: np.ndarray, design: np.ndarray, loads: np.n
         else:
             servo = origins[j]
         result.rods.append(Rod(f"servo:{act.name}", servo - axis * servo_length / 2, servo + axis * servo_length / 2, sizes.servo, load(k)))
+
+    poses = {spec.base.name: (base_R, base_p.ravel())} | {link.name: (rotations[i], origins[i]) for i, link in enumerate(spec.links)}
+    for mesh in design_meshes(robot, tuple(np.asarray(design, float))):
+        R_WL, p_WL = poses[mesh.link]
+        result.meshes.append(Mesh(f"mesh:{mesh.link}", mesh.file, mesh.scale, p_WL + R_WL @ mesh.position, R_WL @ mesh.rotation))
 
     for m, payload in zip(spec.payloads, payloads.T):
         result.markers.append(Marker(f"payload:{m.name}", payload, sizes.payload))

@@ -17,6 +17,7 @@ import viser
 import viser.transforms as vtf
 from matplotlib import colormaps
 
+from comorph.export.visuals import mesh_triangles
 from comorph.view.scene import MotionScene, Scene
 
 HOST = "127.0.0.1"  # never 0.0.0.0: the viewer is for this machine only
@@ -63,6 +64,15 @@ class _MotionNodes:
             scene.add_box(f"{root}/box{k}", color=colour if b.name.startswith("link:") else tuple(c // 2 for c in colour), dimensions=b.size, opacity=0.55)
             for k, b in enumerate(first.boxes)
         ]
+        # A link's visual meshes (an imported URDF's) draw it instead of its box; a mesh no reader takes keeps the box.
+        self.meshes = []
+        for k, m in enumerate(first.meshes):
+            triangles = mesh_triangles(m.file)
+            if triangles is not None:
+                self.meshes.append((k, scene.add_mesh_simple(f"{root}/mesh{k}", triangles[0] * m.scale, triangles[1], color=colour, opacity=0.8)))
+        drawn = {first.meshes[k].name.split(":", 1)[1] for k, _ in self.meshes}
+        for node, box in zip(self.boxes, first.boxes):
+            node.visible = box.name.split(":", 1)[1] not in drawn
         self.rods = [scene.add_cylinder(f"{root}/rod{k}", radius=r.radius, height=max(r.length, 1e-9), color=load_colour(r.load)) for k, r in enumerate(first.rods)]
         self.markers = [scene.add_icosphere(f"{root}/marker{k}", radius=m.radius, color=_COLOURS.get(m.name.split(":")[0], _GREY)) for k, m in enumerate(first.markers)]
         # One arrow node per foot, hidden while the foot swings.
@@ -86,6 +96,8 @@ class _MotionNodes:
         primitives = self.motion.frames[frame]
         for node, box in zip(self.boxes, primitives.boxes):
             node.position, node.wxyz = box.centre, _wxyz(box.rotation)
+        for k, node in self.meshes:
+            node.position, node.wxyz = primitives.meshes[k].position, _wxyz(primitives.meshes[k].rotation)
         for node, rod in zip(self.rods, primitives.rods):
             wxyz, centre, length = rod_pose(rod.start, rod.end)
             node.wxyz, node.position, node.height = wxyz, centre, max(length, 1e-9)
