@@ -541,9 +541,16 @@ def test_a_fixed_joints_offset_is_a_design_parameter_that_the_foot_follows(lengt
 
 def test_a_foot_length_parameter_builds_the_problem_optimize_builds(tmp_path):
     out = tmp_path / "spec.yaml"
-    done = comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, foot_overlay(scaling="box")), "--out", out)
+    overlay = foot_overlay(scaling="box")
+    robot = build_robot(comorph.parse_spec(import_urdf(LEGGED, write_overlay(tmp_path, overlay))))
+    poses = [np.full(robot.nq, -0.1 * k) for k in range(4)]  # every joint bending 0.1 rad a frame: reachable
+    overlay["task"]["targets"] = {"toe": [robot.end_effector_positions(q, robot.design_values).full().ravel().tolist() for q in poses]}
+    done = comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, overlay), "--out", out)
     assert done.returncode == 0, done.stderr
     problem = comorph.problem_from_spec(out)
+    x0 = problem.initial_guess()
+    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(mode=comorph.EditMode.FORCE, iterations=3))
+    assert result.history and problem.peak_actuator_force(result.x) <= problem.peak_actuator_force(x0)
     assert problem.robot.parameter_names == ["shin"]
     # The shin's own body stretches as a box; the foot's 0.2 kg moves with its end, unscaled.
     kept = problem.robot.mass_properties(np.array([0.24])).full()
@@ -567,3 +574,37 @@ def test_a_design_parameter_comorph_cannot_carry_is_refused_at_import(overlay_ed
     with pytest.raises(SpecError, match=message):
         import_urdf(LEGGED, write_overlay(tmp_path, overlay))
     assert one_line_error(comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, overlay), "--out", out)) and not out.exists()
+
+
+def test_rounding_noise_in_an_inertia_is_read_as_zero_with_a_note(tmp_path):
+    """A point mass written with -5e-20 entries (as icub.urdf does) is a point mass, not an error."""
+    urdf = tmp_path / "noise.urdf"
+    urdf.write_text(LEGGED.read_text().replace('<inertia ixx="0.0001" ixy="0" ixz="0" iyy="0.0007" iyz="0" izz="0.0007"/>', '<inertia ixx="-5.42101e-20" ixy="0" ixz="0" iyy="-5.42101e-20" iyz="0" izz="0"/>'))
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert "link 'tail': <inertia> ixx, iyy below 1e-15 kg m^2 in size, read as 0" in result.notes
+    tail = next(link for link in result.spec.links if link.name == "tail")
+    assert tail.inertia == (0.0,) * 6 and tail.mass == 0.3
+
+
+def test_one_motor_on_several_joints_becomes_a_servo_per_joint_with_a_note(tmp_path):
+    shared = "".join(f'<transmission name="{joint}_trans"><joint name="{joint}"/><actuator name="legs_motor"/></transmission>' for joint in ("left_hip", "right_hip"))
+    urdf = tmp_path / "shared.urdf"
+    urdf.write_text(LEGGED.read_text().replace("</robot>", shared + "</robot>"))
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert [a.name for a in result.spec.actuators] == ["left_hip_motor", "right_hip_motor"]
+    assert "transmission 'left_hip_trans': actuator 'legs_motor' drives 2 joints; 'left_hip' gets its own servo 'left_hip_motor'" in result.notes
+
+
+def test_a_single_body_is_a_one_line_error(tmp_path):
+    urdf = tmp_path / "body.urdf"
+    urdf.write_text('<robot name="puck"><link name="body"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>')
+    with pytest.raises(UrdfError, match=r"^robot 'puck': it has no <joint>; comorph needs at least one revolute or continuous joint$"):
+        import_urdf(urdf, write_overlay(tmp_path, {"task": {"frames": 3, "duration": 1.0}}))
+
+
+def test_a_mimic_of_an_unknown_joint_is_a_one_line_error_unless_free(tmp_path):
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text(MIMIC_KNEE.replace('<mimic joint="left_knee"', '<mimic joint="left_kne"'))
+    with pytest.raises(UrdfError, match=r"^joint 'right_knee': <mimic joint=\"left_kne\"> names an unknown joint; .* mimic: free in the overlay$"):
+        import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert "right_knee" in [link.joint.name for link in comorph.parse_spec(import_urdf(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), "mimic": "free"}))).links]

@@ -3,21 +3,36 @@
 The URDF gives the tree: revolute and continuous joints (origin, rpy, axis, limits) and each
 link's inertia. A joint's `<limit velocity>` (rad/s) becomes its `velocity_limit_deg_s`, and its
 `<limit effort>` (N m) the `torque_limit` of the rotary actuator on it; 0 (what comorph's own
-exporter writes when it has no rating) means no limit. Fixed joints are merged: the child's inertia joins its parent's and anything
-below it hangs off the parent with the fixed transform composed in. The overlay says what the
-URDF cannot: which joint offsets are design parameters, how link inertias follow a length
-change, the base (fixed or floating), the actuators, end effectors, payloads and the task.
+exporter writes when it has no rating) means no limit. Fixed joints are merged: the child's
+inertia joins its parent's and anything below it hangs off the parent with the fixed transform
+composed in. The overlay says what the URDF cannot: which joint offsets are design parameters,
+how link inertias follow a length change, the base (fixed or floating), the actuators, end
+effectors, payloads and the task.
+
+Joints held fixed (`_Builder._held_positions`). comorph has no prismatic joint, so each is held
+at a position (0 clamped into its limits, or the overlay's `prismatic:` value) and merged like a
+fixed joint with its slide composed into its origin; a `<mimic>` joint is held where it is with
+its joint at 0 (or where that joint is held) unless the overlay says `mimic: free`, which lets
+it move on its own (as Pinocchio reads a URDF by default). A fixed joint's `<mimic>` and a
+`<transmission>` on a fixed joint are ignored. Each such choice is a one-line note
+(`Imported.notes`), which the CLI prints.
 
 Link frames. comorph draws a link as a box along its local x axis, from its joint to
 x = length, and stretches an inertia along x (`inertia_scaling: box`). So each moving link's
 comorph frame is its URDF frame turned by a signed permutation of the axes that puts x along
-the link: along the offset of its design-parameter child joint (a thigh whose knee sits at
-z = -0.3 gets x = -z), else along the dominant axis of its first child joint's offset, else of
-its centre of mass. The turn is exact — joint origins, rpy, axes, inertias and the overlay's
-points (given in the URDF link frames) are re-expressed in it — so the dynamics in joint
-space are the URDF's; only the drawn boxes are approximate (width and height from the
-box with the same inertia). Design parameters are lengths: the magnitude of one component of
-a joint's origin, with the URDF's sign kept; the parent link's `length` is that parameter.
+the link: along the offset of its design parameter (a thigh whose knee sits at z = -0.3 gets
+x = -z), else along the dominant axis of its first child joint's offset, else of its centre of
+mass. The turn is exact — joint origins, rpy, axes, inertias, meshes and the overlay's points
+(given in the URDF link frames) are re-expressed in it — so the dynamics in joint space are the
+URDF's; only the drawn boxes are approximate (width and height from the box with the same
+inertia). Design parameters are lengths: the magnitude of one component of a joint's origin,
+with the URDF's sign kept; the parent link's `length` is that parameter. When the joint is a
+fixed one (a foot, a flange), whatever lies beyond it moves with the length: its mass becomes a
+point mass at the link's end (its rotational inertia, the same about every point, stays in the
+link's), and points, joints and meshes on it are placed from the link's end.
+
+Visual meshes (model/urdf_visuals.py) go into the spec's `visual` entries of the link they are
+merged into, placed in its comorph frame.
 """
 
 from __future__ import annotations
@@ -503,8 +518,7 @@ class _Builder:
             for joint_name in joints:
                 joint = moving.get(joint_name) or self.fixed.get(joint_name)
                 if joint is None:
-                    held = f" ('{joint_name}' is held fixed, so name it as a fixed joint: it is one now)" if joint_name in self.held else ""
-                    raise SpecError(f"{where}.joint", f"unknown joint '{joint_name}'{held}", f"use one of {list(moving) + list(self.fixed)}")
+                    raise SpecError(f"{where}.joint", f"unknown joint '{joint_name}'", f"use one of {list(moving) + list(self.fixed)}")
                 if joint_name in by_joint:
                     raise SpecError(f"{where}.joint", f"joint '{joint_name}' already carries parameter '{by_joint[joint_name].parameter}'", "give each joint offset one parameter")
                 host = self.host_of[joint.parent][0]
