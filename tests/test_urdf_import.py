@@ -608,3 +608,19 @@ def test_a_mimic_of_an_unknown_joint_is_a_one_line_error_unless_free(tmp_path):
     with pytest.raises(UrdfError, match=r"^joint 'right_knee': <mimic joint=\"left_kne\"> names an unknown joint; .* mimic: free in the overlay$"):
         import_urdf(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
     assert "right_knee" in [link.joint.name for link in comorph.parse_spec(import_urdf(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), "mimic": "free"}))).links]
+
+
+def test_spec_checks_on_written_links_and_actuators_name_the_urdf_elements(tmp_path):
+    """Checks only the spec makes name the URDF's link or the overlay's actuator, not links[k]: a
+    magnitude warning becomes a note, an error stays one line."""
+    urdf = tmp_path / "slow.urdf"
+    text = LEGGED.read_text()
+    urdf.write_text(text.replace('effort="50" velocity="5"/>\n  </joint>\n  <link name="left_shin">', 'effort="50" velocity="1e-9"/>\n  </joint>\n  <link name="left_shin">', 1))
+    assert urdf.read_text() != text
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    slow = [n for n in result.notes if "velocity_limit_deg_s" in n]
+    assert slow and slow[0].startswith("link 'left_thigh' (joint.velocity_limit_deg_s in the written spec): ") and "links[" not in slow[0]
+    overlay = {**legged_overlay("fixed"), "rotary": "none", "actuators": [{"type": "rotary", "name": "hip_servo", "joint": "left_hip", "stall_torque": -2.0, "no_load_speed_deg_s": 300.0}]}
+    with pytest.raises(SpecError, match=r"^actuator 'hip_servo' \(stall_torque in the written spec\): ") as error:
+        import_urdf(LEGGED, write_overlay(tmp_path, overlay))
+    assert "actuators[" not in str(error.value) and "\n" not in str(error.value)

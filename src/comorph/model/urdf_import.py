@@ -38,6 +38,8 @@ merged into, placed in its comorph frame.
 from __future__ import annotations
 
 import os
+import re
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -47,7 +49,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from comorph.errors import ComorphError, SpecError
+from comorph.errors import ComorphError, SpecError, SpecWarning
 from comorph.model.robot import build_robot
 from comorph.model.spatial import inertia_about_com, rotation_about_axis, rotation_rpy, rpy_rotation
 from comorph.model.urdf_visuals import UrdfVisual, read_visuals
@@ -887,7 +889,19 @@ def imported(urdf_path, overlay_path, out_path=None) -> Imported:
     out_dir = Path(out_path).resolve().parent if out_path is not None else overlay_dir
     builder = _Builder(urdf, overlay, overlay_dir, out_dir)
     data = builder.spec_data()
-    spec = parse_spec(data, source="imported spec", directory=out_dir)  # the same checks as any spec
+    try:
+        with warnings.catch_warnings(record=True) as caught:  # the spec's magnitude warnings become notes
+            warnings.simplefilter("always", SpecWarning)
+            spec = parse_spec(data, source="imported spec", directory=out_dir)  # the same checks as any spec
+    except SpecError as error:
+        raise SpecError(*_in_urdf_terms(error.field, str(error)[len(error.field) + 2 :], data)) from None
+    for warning in caught:
+        if issubclass(warning.category, SpecWarning):
+            field, _, text = str(warning.message).partition(" ")
+            named, rest = _in_urdf_terms(field, text, data)
+            builder.notes.append(f"{named}: {rest}" if named != field else str(warning.message))
+        else:
+            warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     try:
         build_robot(spec)  # what optimize checks next (every parameter used)
     except SpecError as error:
@@ -895,6 +909,17 @@ def imported(urdf_path, overlay_path, out_path=None) -> Imported:
             raise SpecError(f"overlay.{error.field}", "is declared but not used by any actuator, payload or end effector", "use it in a point's offset, or make a joint's offset a parameter under design: (fixed joints too)") from None
         raise
     return Imported(data, spec, builder.notes, builder.held)
+
+
+def _in_urdf_terms(field: str, text: str, data: dict) -> tuple[str, str]:
+    """(field, text) of a spec check's message on a written link or actuator, the field named by
+    its URDF link or actuator (the spec's `links[7]` means nothing to someone who wrote no spec)."""
+    match = re.match(r"(links|actuators)\[(\d+)\]\.?(\S*)", field)
+    if match is None:
+        return field, text
+    kind, index, rest = match.group(1), int(match.group(2)), match.group(3)
+    named = f"{'link' if kind == 'links' else 'actuator'} '{data[kind][index]['name']}'" + (f" ({rest} in the written spec)" if rest else "")
+    return named, text
 
 
 def write_imported_spec(urdf_path: str | Path, overlay_path: str | Path, out_path: str | Path) -> Imported:
