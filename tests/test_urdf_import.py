@@ -624,3 +624,17 @@ def test_spec_checks_on_written_links_and_actuators_name_the_urdf_elements(tmp_p
     with pytest.raises(SpecError, match=r"^actuator 'hip_servo' \(stall_torque in the written spec\): ") as error:
         import_urdf(LEGGED, write_overlay(tmp_path, overlay))
     assert "actuators[" not in str(error.value) and "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "overlay_extra", "message"),
+    [
+        (MIMIC_KNEE.replace('<joint name="left_knee" type="revolute">', '<joint name="left_knee" type="revolute"><mimic joint="right_knee"/>'), {}, r"^joint 'left_knee': its <mimic> joints follow each other in a loop \(left_knee -> right_knee\); make one of them independent$"),
+        (SLIDING_TAIL, {"prismatic": {"left_hip": 0.01}}, r"^overlay\.prismatic\.left_hip: names no prismatic joint of the URDF; use one of \['tail_spin'\]$"),
+    ],
+)
+def test_held_joints_that_cannot_be_held_are_one_line_errors(text, overlay_extra, message, tmp_path):
+    urdf = tmp_path / "held.urdf"
+    urdf.write_text(text)
+    with pytest.raises(ComorphError, match=message):
+        import_urdf(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), **overlay_extra}))
