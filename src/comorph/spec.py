@@ -241,6 +241,9 @@ class GaitSpec(_Strict):
     stance_width: float | None = None
     order: list[str] | None = None  # walk: swing order of the feet (default: the footholds' order)
     sway: float = 0.0  # m, sideways body sway toward the support side (walk)
+    # Share of the cycle with every foot on the ground, spread evenly after each swing: a walk
+    # needs it in continuous time, for the body to move from one support triangle to the next.
+    four_foot_support: float = Field(0.0, ge=0.0, lt=1.0)
     # m: if given, the base shifts horizontally (as little as it can) so the whole robot's centre
     # of mass stays this far inside the support polygon at every frame (comorph.plan.balance).
     com_margin: float | None = None

@@ -47,8 +47,16 @@ def support_halfplanes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def stance_points(plan: MotionPlan, frame: int) -> np.ndarray:
-    """Ground positions (k, 2) of the feet in stance at a frame (unscaled plan)."""
-    return np.array([plan.targets[name][frame, :2] for name in plan.contact_names if plan.contacts[name][frame]])
+    """Ground positions (k, 2) of the feet that support the robot at a frame (unscaled plan). In
+    the frame transcription, the feet in stance at the frame. On the Hermite curve, only the feet
+    in stance over both intervals next to it: a foot lifts off (or touches down) at the frame
+    itself, and the collocation points just after (before) it must be balanced without that foot."""
+    def supporting(name: str) -> bool:
+        stance = plan.contacts[name]
+        if plan.transcription != "hermite":
+            return bool(stance[frame])
+        return bool(stance[max(frame - 1, 0) : frame + 2].all())
+    return np.array([plan.targets[name][frame, :2] for name in plan.contact_names if supporting(name)])
 
 
 def centre_of_mass_margin(robot: Robot, plan: MotionPlan, q: np.ndarray, design: np.ndarray) -> np.ndarray:
@@ -59,6 +67,30 @@ def centre_of_mass_margin(robot: Robot, plan: MotionPlan, q: np.ndarray, design:
         com = robot.centre_of_mass(q[i], design).full().ravel()[:2]
         margins[i] = np.min(normals @ com - offsets)
     return margins
+
+
+def zero_moment_points(com: ca.SX, plan: MotionPlan, gravity: float) -> ca.SX:
+    """(2, N) the point the support polygon must hold at each frame when the body accelerates: the
+    zero-moment point of the centre of mass, c_xy - (c_z / g) c''_xy, with c'' the central second
+    difference over the frames (a point-mass model; the continuous curve then sees accelerations
+    close to these). A cyclic plan wraps around its cycle (the last frame is the first one a
+    cycle's travel later); the end frames of an open plan use the centre of mass itself."""
+    N = com.shape[1]
+    h = plan.dt
+    travel = com[:, N - 1] - com[:, 0]
+    points = []
+    for i in range(N):
+        if 0 < i < N - 1:
+            before, after = com[:, i - 1], com[:, i + 1]
+        elif plan.cyclic and N > 2:
+            before = com[:, N - 2] - travel if i == 0 else com[:, N - 2]
+            after = com[:, 1] if i == 0 else com[:, 1] + travel
+        else:
+            points.append(com[:2, i])
+            continue
+        acceleration = (after - 2 * com[:, i] + before) / h**2
+        points.append(com[:2, i] - com[2, i] / gravity * acceleration[:2])
+    return ca.horzcat(*points)
 
 
 def balance_plan(robot: Robot, plan: MotionPlan, design: np.ndarray, margin: float, last_offset_map: np.ndarray | None = None) -> MotionPlan:
@@ -77,12 +109,14 @@ def balance_plan(robot: Robot, plan: MotionPlan, design: np.ndarray, margin: flo
     constraints = [ca.vec(robot.end_effector_positions.map(N)(q, design)[rows, :] - targets)]
     lower, upper = [np.zeros(targets.size)], [np.zeros(targets.size)]
     com = robot.centre_of_mass.map(N)(q, design)
+    supported = zero_moment_points(com, plan, float(np.linalg.norm(robot.spec.gravity))) if plan.transcription == "hermite" else com[:2, :]
     for i in range(N):
         try:
             normals, edge_offsets = support_halfplanes(stance_points(plan, i))
         except ValueError as error:
-            raise TaskError(f"task.gait.com_margin: frame {i} has {error} on the ground, so no support polygon; remove com_margin or change the gait") from None
-        constraints.append(ca.DM(normals) @ com[:2, i])
+            hint = "; on the continuous curve a frame where one foot lands and the next lifts has only the feet down on both sides: give the gait four_foot_support (e.g. 0.25)" if plan.transcription == "hermite" else ""
+            raise TaskError(f"task.gait.com_margin: frame {i} has {error} on the ground, so no support polygon{hint}; remove com_margin or change the gait") from None
+        constraints.append(ca.DM(normals) @ supported[:, i])
         lower.append(edge_offsets + margin)
         upper.append(np.full(len(edge_offsets), np.inf))
     # No joint below the ground: the problem has no such constraint, so the initial motion must not start there.
@@ -90,7 +124,7 @@ def balance_plan(robot: Robot, plan: MotionPlan, design: np.ndarray, margin: flo
     constraints.append(ca.vec(ca.Function("heights", [robot.q, robot.p], [heights]).map(N)(q, design)))
     lower.append(np.full(len(robot.link_names) * N, GROUND_CLEARANCE))
     upper.append(np.full(len(robot.link_names) * N, np.inf))
-    for limit in actuator_limits(robot):  # strokes and linkages, as the IK keeps them
+    for limit in actuator_limits(robot, include_moment_arms=plan.transcription == "hermite"):  # as the IK keeps them
         if limit.lower.size:
             expression = ca.Function("limit", [robot.q, robot.p], [limit.expression]).map(N)(q, design)
             constraints.append(ca.vec(expression))

@@ -14,6 +14,8 @@ import numpy as np
 
 from comorph.spec import GaitSpec
 
+PHASE_TOLERANCE = 1e-6  # a frame this close to a swing's edge is its lift-off or touch-down (a stance frame)
+
 
 @dataclass(frozen=True)
 class GeneratedPlan:
@@ -24,15 +26,18 @@ class GeneratedPlan:
 
 
 def swing_windows(gait: GaitSpec) -> dict[str, tuple[float, float]]:
-    """(start phase, duration) of each foot's swing."""
+    """(start phase, duration) of each foot's swing. Each foot (walk) or diagonal pair (trot) has
+    an equal slot of the cycle: it swings for the first 1 - four_foot_support of its slot, and
+    every foot is on the ground for the rest."""
     feet = list(gait.order or gait.footholds)
+    swinging = 1.0 - gait.four_foot_support
     if gait.type == "walk":  # one foot in swing at a time, in the given order
-        return {foot: (k / len(feet), 1.0 / len(feet)) for k, foot in enumerate(feet)}
+        return {foot: (k / len(feet), swinging / len(feet)) for k, foot in enumerate(feet)}
     # trot: diagonal pairs swing together, half a cycle each; a foot pairs with its diagonal
     first = feet[0]
     fx, fy = gait.footholds[first]
     diagonal = min((f for f in feet if f != first), key=lambda f: np.hypot(gait.footholds[f][0] + fx, gait.footholds[f][1] + fy))
-    return {foot: ((0.0 if foot in (first, diagonal) else 0.5), 0.5) for foot in feet}
+    return {foot: ((0.0 if foot in (first, diagonal) else 0.5), swinging / 2) for foot in feet}
 
 
 def gait_plan(gait: GaitSpec, frames: int) -> GeneratedPlan:
@@ -51,7 +56,7 @@ def gait_plan(gait: GaitSpec, frames: int) -> GeneratedPlan:
         middle = start + duration / 2
         before, after = x_nominal + L * middle - L / 2, x_nominal + L * middle + L / 2
         s = np.clip((phase - start) / duration, 0.0, 1.0)
-        swinging = (phase > start + 1e-12) & (phase < start + duration - 1e-12)
+        swinging = (phase > start + PHASE_TOLERANCE) & (phase < start + duration - PHASE_TOLERANCE)
         x = np.where(phase <= start, before, np.where(phase >= start + duration, after, before + (after - before) * (1 - np.cos(np.pi * s)) / 2))
         z = np.where(swinging, gait.swing_height * np.sin(np.pi * s), 0.0)
         targets[foot] = np.column_stack([x, np.full(frames, y_nominal), z])

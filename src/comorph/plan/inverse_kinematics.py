@@ -61,7 +61,7 @@ def inverse_kinematics(robot: Robot, plan: MotionPlan, design: np.ndarray) -> np
     p = ca.SX.sym("p", robot.np)
     rows = robot.movable_end_effector_rows
     tracking = (robot.end_effector_positions(q, p) - target)[rows.tolist()]
-    listed = actuator_limits(robot)  # the same limits the problem bounds at every frame
+    listed = actuator_limits(robot, include_moment_arms=plan.transcription == "hermite")  # the limits the problem bounds at every frame
     limits = ca.Function("actuator_limits", [robot.q, robot.p], [ca.vertcat(*[l.expression for l in listed])])(q, p)
     limit_lower, limit_upper = np.concatenate([l.lower for l in listed]), np.concatenate([l.upper for l in listed])
     limit_names = [f"{name} {l.quantity}" for l in listed for name in l.element_names]

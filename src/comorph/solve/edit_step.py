@@ -201,6 +201,9 @@ def solve_edit_step(
     return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
 
 
+REACHABLE_FRACTION_TIME_LIMIT = 10.0  # s
+
+
 def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float:
     """max t in [0, 1] s.t. A1z dz + eq_y t = b_eq and -A2z dz - in_y t <= h_in (an LP)."""
     nz = A1z.shape[1]
@@ -209,5 +212,6 @@ def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float:
     A_eq = sp.hstack([A1z, sp.csc_matrix(eq_y.reshape(-1, 1))], format="csc")
     A_ub = sp.hstack([-A2z, sp.csc_matrix(-in_y.reshape(-1, 1))], format="csc")
     bounds = [(None, None)] * nz + [(0.0, 1.0)]
-    result = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=h_in, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    # HiGHS can stall on a degenerate LP for many minutes: past the limit the step counts as blocked.
+    result = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=h_in, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs", options={"time_limit": REACHABLE_FRACTION_TIME_LIMIT})
     return float(result.x[-1]) if result.status == 0 else 0.0
