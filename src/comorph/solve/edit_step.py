@@ -191,6 +191,12 @@ def solve_edit_step(
     if dx is not None:
         return EditStep(dx, 1.0, True, "full step")
     fraction = largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in)
+    if fraction is None:  # the LP gave no answer: try shorter steps instead
+        for fraction in (0.5, 0.25, 0.125, 0.0625):
+            dx = qp(fraction)
+            if dx is not None:
+                return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
+        return EditStep(None, 0.0, False, "the requested change is not reachable from here (no QP step of 1/16 of it or more is feasible)")
     if fraction <= 0.0:
         return EditStep(None, 0.0, False, "the requested change is not reachable from here (linearised constraints block it)")
     # Back off slightly from the LP's vertex so the QP is strictly feasible.
@@ -204,8 +210,9 @@ def solve_edit_step(
 REACHABLE_FRACTION_TIME_LIMIT = 10.0  # s
 
 
-def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float:
-    """max t in [0, 1] s.t. A1z dz + eq_y t = b_eq and -A2z dz - in_y t <= h_in (an LP)."""
+def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float | None:
+    """max t in [0, 1] s.t. A1z dz + eq_y t = b_eq and -A2z dz - in_y t <= h_in (an LP): 0 when
+    infeasible, None when the LP solver gave no answer (its time limit)."""
     nz = A1z.shape[1]
     cost = np.zeros(nz + 1)
     cost[-1] = -1.0
@@ -214,4 +221,6 @@ def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float:
     bounds = [(None, None)] * nz + [(0.0, 1.0)]
     # HiGHS can stall on a degenerate LP for many minutes: past the limit the step counts as blocked.
     result = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=h_in, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs", options={"time_limit": REACHABLE_FRACTION_TIME_LIMIT})
-    return float(result.x[-1]) if result.status == 0 else 0.0
+    if result.status == 0:
+        return float(result.x[-1])
+    return 0.0 if result.status == 2 else None  # 2: infeasible

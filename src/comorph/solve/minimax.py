@@ -116,6 +116,8 @@ def solve_minimax_step(
     # Near a minimax point many band rows are active at once and ProxQP can fail to converge.)
     # largest_reachable_fraction takes rows -A dz - in_y t <= h: band rows are G dz + shrink t <= h_band.
     theta = largest_reachable_fraction(A1z, np.zeros(len(b_eq)), b_eq, sp.vstack([A2z, -band], format="csc"), np.concatenate([np.zeros(len(h_in)), -shrink]), np.concatenate([h_in, h_band]))
+    if theta is None:  # the LP gave no answer in its time limit: the caller tries a smaller band
+        return EditStep(None, 0.0, True, "the reachable share of the band could not be computed in time")
     if theta <= 0.0:
         return EditStep(None, 0.0, False, "no actuator force can come down from here (linearised constraints block it)")
     if theta >= 1.0:  # the whole band is feasible: the QP solver, not the constraints, failed
