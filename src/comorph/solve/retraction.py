@@ -64,16 +64,32 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
         if task.layout.derivative_knots:  # forces take up what they can, and speed limits stay clear
             w[task.layout.v_index.ravel()] = weights.joint_position
             w[task.layout.a_index.ravel()] = weights.joint_position
-    inverse_weights = 1.0 / w[free]
     x = x.copy()
+    solve = None
+    previous = np.inf
     for _ in range(PROJECTION_ITERATIONS):
-        r, jacobian = problem.equalities.calc_diff(x)
-        if float(r @ r) <= PROJECTION_TOLERANCE:
+        r = problem.equalities.calc(x)
+        size = float(r @ r)
+        if size <= PROJECTION_TOLERANCE:
             break
-        A = jacobian[:, free].tocsc()
-        normal = (A @ sp.diags(inverse_weights) @ A.T).tocsc()
-        # Tiny damping: a cyclic plan repeats rows (its last frame's targets), which a consistent r keeps harmless.
-        damping = 1e-12 * float(normal.diagonal().max(initial=1.0))
-        multipliers = spla.splu((normal + damping * sp.eye(normal.shape[0])).tocsc()).solve(r)
-        x[free] -= inverse_weights * (A.T @ multipliers)
+        # Chord steps: the factorisation is kept while the residual falls fast (it costs a second
+        # or more on a legged curve, whose banded rows couple hundreds of neighbours).
+        if solve is None or size > CHORD_RATIO * previous:
+            solve = _least_norm_solver(problem.equalities.calc_diff(x)[1][:, free].tocsc(), w[free])
+        previous = size
+        x[free] += solve(r)
     return x
+
+
+CHORD_RATIO = 0.01  # refresh the Jacobian unless the squared residual fell at least this much
+
+
+def _least_norm_solver(A: sp.csc_matrix, weights: np.ndarray):
+    """step(r): the least weighted-norm dx with A dx = -r, from the KKT system
+    [W A'; A -d I] [dx; l] = [0; -r] factorised once (sparser than the normal matrix A W^-1 A').
+    The tiny d: a cyclic plan repeats rows (its last frame's targets), which a consistent r keeps harmless."""
+    n, m = A.shape[1], A.shape[0]
+    damping = 1e-12 * float((A.power(2) @ (1.0 / weights)).max(initial=1.0))  # relative to the normal matrix's diagonal
+    kkt = sp.bmat([[sp.diags(weights), A.T], [A, -damping * sp.eye(m)]], format="csc")
+    lu = spla.splu(kkt)
+    return lambda r: lu.solve(np.concatenate([np.zeros(n), -r]))[:n]
