@@ -6,14 +6,17 @@ on the command line, for a notebook or a script.
     run.peak_actuator_force(), run.design
     run.verify(); run.report(); run.export(); run.simulate(); run.view()
     again = comorph.Run.load("runs/manipulator")
+    comorph.Run.load("runs/killed").resume()  # a killed or stopped run, continued in place
 
-A run with a directory writes its record there after every accepted iteration (a crash loses at
-most the iteration in flight); `save` writes a finished in-memory run once. Verify, report, export,
+A run with a directory commits its record there after every accepted iteration (a kill loses at
+most the iteration in flight, record/run_record.py) and refuses a directory that holds another
+run unless `overwrite=True`; `save` writes a finished in-memory run once. Verify, report, export,
 simulate and view read or write the run directory, so they need one.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
@@ -23,11 +26,12 @@ from comorph.errors import ComorphError
 from comorph.pipeline import problem_from_spec
 from comorph.problem.multitask import MultiTaskProblem
 from comorph.problem.problem import CoDesignProblem
+from comorph.record.run_directory import lock_owner
 from comorph.record.run_points import load_run_points
-from comorph.record.run_record import RunRecorder
+from comorph.record.run_record import RESUMABLE, RunRecorder, load_history, load_run, options_from_dict
 from comorph.solve.nlp import NLP_SOLVER, NLPOptions, NLPResult, solve_peak_force_nlp
 from comorph.solve.optimize import check_starting_point, optimize
-from comorph.solve.options import EditMode, IterationRecord, OptimizeOptions, OptimizeResult
+from comorph.solve.options import EditMode, IterationRecord, OptimizeOptions, OptimizeResult, StopReason
 from comorph.solve.restoration import restore_feasibility
 from comorph.spec import Spec, load_spec
 
@@ -46,6 +50,7 @@ class Run:
         self.options: OptimizeOptions | None = None
         self.directory = None if directory is None else Path(directory)
         self.from_run: Path | None = None  # the run directory this one was loaded from
+        self.record: dict | None = None  # the run directory's result.json, as last read or written
 
     @classmethod
     def from_spec(cls, spec: Spec | str | Path, say: Callable[[str], object] | None = None) -> Run:
@@ -63,14 +68,59 @@ class Run:
         loaded = load_run_points(directory)
         run = cls(loaded.problem.robot.spec, loaded.problem, loaded.points["initial"], loaded.directory)
         run.x, run.from_run = loaded.points["final"], loaded.directory
+        run.record = loaded.record
+        if loaded.record.get("options"):
+            run.options = options_from_dict(loaded.record["options"], loaded.directory)
         return run
 
-    def optimize(self, options: OptimizeOptions = OptimizeOptions(), directory: str | Path | None = None, on_iteration: IterationCallback | None = None) -> OptimizeResult:
-        """Run Algorithm 1 from the current point. With a directory (or the run's own), the record
-        is written there after every accepted iteration; `on_iteration(record, x)` follows each."""
-        return self._run(options, directory, on_iteration, lambda callback: optimize(self.problem, self.x, options, on_iteration=callback))
+    @property
+    def status(self) -> str | None:
+        """The run directory's status as it reads now: running, finished, killed, stopped or failed."""
+        return None if self.record is None else self.record["status"]
 
-    def optimize_nlp(self, options: NLPOptions = NLPOptions(), directory: str | Path | None = None) -> NLPResult:
+    def optimize(self, options: OptimizeOptions = OptimizeOptions(), directory: str | Path | None = None, on_iteration: IterationCallback | None = None, overwrite: bool = False) -> OptimizeResult:
+        """Run Algorithm 1 from the current point. With a directory (or the run's own), the record
+        is written there after every accepted iteration; `on_iteration(record, x)` follows each.
+        A directory holding another run is refused unless `overwrite` (which deletes it first)."""
+        return self._run(options, directory, on_iteration, lambda callback: optimize(self.problem, self.x, options, on_iteration=callback), overwrite=overwrite)
+
+    def resume(self, on_iteration: IterationCallback | None = None) -> OptimizeResult:
+        """Continue a killed or stopped run (Run.load of its directory) in place, with the options it
+        was started with: iterations numbered on from the last committed one, history appended, up
+        to its iteration limit. The result's history is the whole run's."""
+        record = load_run(self.directory) if self.directory is not None else None
+        if record is None:
+            raise ComorphError("resume continues a run directory: use Run.load(directory).resume()")
+        status, done = record["status"], int(record["iterations"])
+        if status == "running":
+            raise ComorphError(f"{self.directory}: the run is still running ({lock_owner(self.directory)}); wait for it, or stop it first")
+        if status not in RESUMABLE:
+            advice = "continue from it into a new directory with --from-run" if status == "finished" else "start it again with --overwrite"
+            raise ComorphError(f"{self.directory}: the run is {status} ({record.get('stop_reason') or record.get('message') or 'no reason recorded'}), not killed or stopped; {advice}")
+        if record.get("options") is None:
+            raise ComorphError(f"{self.directory}: an IPOPT run is one solve and cannot be resumed; start it again with --overwrite")
+        options = options_from_dict(record["options"], self.directory)
+        previous = [IterationRecord(**row) for row in load_history(self.directory, done)]
+        recorder = RunRecorder.resume(self.directory, self.spec, self.problem, record)
+        start = recorder.x.copy()
+
+        def solve(callback: IterationCallback) -> OptimizeResult:
+            if previous and previous[-1].fraction < options.min_fraction:  # it had stalled, killed before it said so
+                return OptimizeResult(start, start, [], StopReason.STALLED, f"{previous[-1].request}: {previous[-1].message}")
+            if done >= options.iterations:
+                return OptimizeResult(start, start, [], StopReason.ITERATION_LIMIT, "")
+            return optimize(self.problem, start, dataclasses.replace(options, iterations=options.iterations - done), on_iteration=lambda r, x: callback(dataclasses.replace(r, iteration=r.iteration + done), x))
+
+        def numbered_on(result: OptimizeResult) -> OptimizeResult:
+            history = previous + [dataclasses.replace(r, iteration=r.iteration + done) for r in result.history]
+            return OptimizeResult(self.x_initial, result.x, history, result.stop_reason, result.message)
+
+        result = self._recorded(recorder, on_iteration, lambda callback: numbered_on(solve(callback)))
+        self.x, self.result, self.options = result.x.copy(), result, options
+        self.record = load_run(self.directory)
+        return result
+
+    def optimize_nlp(self, options: NLPOptions = NLPOptions(), directory: str | Path | None = None, overwrite: bool = False) -> NLPResult:
         """Minimise the peak force with one IPOPT NLP from the current point (the monolithic baseline,
         or a polish after edit steps; `pin_design` for motion only); recorded as one iteration."""
         recorded = OptimizeOptions(mode=EditMode.MOTION if options.pin_design else EditMode.FORCE)
@@ -80,16 +130,25 @@ class Run:
             callback(nlp.history[0], nlp.x)
             return nlp
 
-        return self._run(recorded, directory, None, solve, solver=NLP_SOLVER)
+        return self._run(recorded, directory, None, solve, solver=NLP_SOLVER, overwrite=overwrite)
 
-    def _run(self, options: OptimizeOptions, directory, on_iteration: IterationCallback | None, solve, solver: str | None = None):
+    def _run(self, options: OptimizeOptions, directory, on_iteration: IterationCallback | None, solve, solver: str | None = None, overwrite: bool = False):
         check_starting_point(self.problem, self.x, options)  # before anything is written
         if directory is not None:
             self.directory = Path(directory)
         if self.directory is not None and self.from_run is not None and self.directory.resolve() == self.from_run.resolve():
             raise ComorphError(f"directory: {self.directory} is the run this one continues; give another directory so that run is kept")
-        recorder = None if self.directory is None else RunRecorder(self.directory, self.spec, self.problem, options, self.x, from_run=self.from_run, solver=solver)
+        recorder = None if self.directory is None else RunRecorder(self.directory, self.spec, self.problem, options, self.x, from_run=self.from_run, solver=solver, overwrite=overwrite)
         start = self.x.copy()
+        result = self._recorded(recorder, on_iteration, solve)
+        self.x_initial, self.x, self.result, self.options = start, result.x.copy(), result, options
+        self.record = None if recorder is None else load_run(self.directory)
+        return result
+
+    @staticmethod
+    def _recorded(recorder: RunRecorder | None, on_iteration: IterationCallback | None, solve):
+        """solve(callback) with every accepted iteration committed to the recorder; an interrupt
+        (Ctrl-C, or SIGTERM in the command line) ends the run as `stopped`, an error as `failed`."""
 
         def callback(record: IterationRecord, x: np.ndarray) -> None:
             if recorder is not None:
@@ -97,21 +156,33 @@ class Run:
             if on_iteration is not None:
                 on_iteration(record, x)
 
-        result = solve(callback)
+        try:
+            result = solve(callback)
+        except KeyboardInterrupt:
+            if recorder is not None:
+                recorder.close("stopped", f"interrupted after iteration {recorder.iterations}; comorph optimize --resume {recorder.directory} continues it")
+            raise
+        except BaseException as error:
+            if recorder is not None:
+                recorder.close("failed", f"{type(error).__name__}: {error}")
+            raise
         if recorder is not None:
             recorder.finish(result)
-        self.x_initial, self.x, self.result, self.options = start, result.x.copy(), result, options
         return result
 
-    def save(self, directory: str | Path) -> Path:
+    def save(self, directory: str | Path, overwrite: bool = False) -> Path:
         """Write this run's record (spec, result, design, history) to a directory, once."""
         options = self.options or OptimizeOptions()
-        recorder = RunRecorder(directory, self.spec, self.problem, options, self.x_initial, from_run=self.from_run)
+        solver = NLP_SOLVER if isinstance(self.result, NLPResult) else None
+        recorder = RunRecorder(directory, self.spec, self.problem, options, self.x_initial, from_run=self.from_run, solver=solver, overwrite=overwrite)
         history = self.result.history if self.result is not None else []
         recorder.record_history(history, self.x)
         if self.result is not None:
             recorder.finish(self.result)
+        else:
+            recorder.close("stopped", "saved before it was optimised; Run.load(directory).resume() optimises it")
         self.directory = Path(directory)
+        self.record = load_run(self.directory)
         return self.directory
 
     # What a designer reads off a run.

@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 
 from comorph.errors import SpecWarning
+from comorph.record.run_directory import default_run_directory
 
 console = Console()
 errors = Console(stderr=True)
@@ -22,13 +23,10 @@ def fail(message: str) -> NoReturn:
     raise typer.Exit(code=2)
 
 
-def new_run_directory(default: Path) -> Path:
-    """The default run directory, or default-2, -3, ... so an earlier run is never overwritten."""
-    candidate, k = default, 1
-    while (candidate / "result.json").exists():
-        k += 1
-        candidate = default.with_name(f"{default.name}-{k}")
-    return candidate
+def new_run_directory(name: str, parent: Path = Path("runs")) -> Path:
+    """The default run directory runs/<name>, or <name>-2, -3, ... so an earlier run is never
+    overwritten; always inside runs/, whatever the name (`../x` or `/abs` become harmless names)."""
+    return default_run_directory(parent, name)
 
 
 def show_warning(message, category, filename, lineno, file=None, line=None) -> None:

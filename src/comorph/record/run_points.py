@@ -26,6 +26,7 @@ class RunPoints:
     directory: Path
     problem: CoDesignProblem
     points: dict[str, np.ndarray]  # "initial" and "final" -> x
+    record: dict | None = None  # result.json as load_run read it (status as it is now)
 
 
 def load_run_points(directory: str | Path) -> RunPoints:
@@ -39,4 +40,4 @@ def load_run_points(directory: str | Path) -> RunPoints:
         if x.shape != (problem.layout.size,):
             raise ComorphError(f"{directory}/result.json: x_{label} does not match spec.yaml; re-run comorph optimize")
         points[label] = x
-    return RunPoints(directory, problem, points)
+    return RunPoints(directory, problem, points, record)

@@ -9,16 +9,14 @@ Every value plotted comes from the run record (result.json, history.jsonl, spec.
 from __future__ import annotations
 
 import io
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from comorph.errors import ComorphError
 from comorph.model.robot import Robot
-from comorph.record.run_record import load_run
+from comorph.record.run_record import load_history, load_run
 from comorph.record.table import comparison_columns, run_label
 from comorph.solve.options import OptimizeOptions
 from comorph.spec import LinearActuatorSpec, Spec
@@ -30,17 +28,6 @@ MODE_COLOURS = {"force": "tab:blue", "motion": "tab:green", "param": "tab:orange
 
 
 # ---- reading runs ---------------------------------------------------------------------------
-
-
-def load_history(directory: str | Path) -> list[dict]:
-    """The rows of a run's history.jsonl, one per accepted iteration."""
-    path = Path(directory) / "history.jsonl"
-    if not path.is_file():
-        raise ComorphError(f"{directory}: no history.jsonl here; give the --out directory of a comorph optimize run")
-    try:
-        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    except json.JSONDecodeError:
-        raise ComorphError(f"{path}: is not valid JSON lines; re-run comorph optimize to rewrite it") from None
 
 
 @dataclass(frozen=True)
@@ -67,7 +54,7 @@ def run_chain(directory: str | Path) -> list[RunStretch]:
     while current is not None and current not in seen and (current / "result.json").is_file():
         seen.add(current)
         result = load_run(current)
-        chain.append(RunStretch(current, result, load_history(current)))
+        chain.append(RunStretch(current, result, load_history(current, result["iterations"])))  # the committed rows only
         current = None if result.get("from_run") is None else Path(result["from_run"]).resolve()
     if not chain:
         load_run(directory)  # raises the one-line error for a directory that is not a run

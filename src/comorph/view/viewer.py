@@ -2,7 +2,8 @@
 
 All geometry comes from the scene; this layer only turns primitives into viser nodes and moves
 them when the frame changes (a time slider, play/pause). The server listens on 127.0.0.1 only,
-so nothing outside this machine can reach it.
+so nothing outside this machine can reach it, and answers only pages of its own origin
+(view/local_origin.py), so no other web page in the browser can either.
 """
 
 from __future__ import annotations
@@ -17,9 +18,8 @@ import viser
 import viser.transforms as vtf
 from matplotlib import colormaps
 
+from comorph.view.local_origin import HOST, loopback_viser_server  # noqa: F401 (HOST: where the viewer listens, 127.0.0.1)
 from comorph.view.scene import MotionScene, Scene
-
-HOST = "127.0.0.1"  # never 0.0.0.0: the viewer is for this machine only
 
 _DESIGN_COLOURS = [(214, 39, 40), (31, 119, 180), (255, 127, 14), (44, 160, 44)]  # as in the picture
 _GREY = (90, 90, 90)
@@ -106,7 +106,7 @@ class Viewer:
 
     def __init__(self, scenes: dict[str, Scene], port: int = 8080):
         self.scenes = scenes
-        self.server = viser.ViserServer(host=HOST, port=port, label="comorph", verbose=False)
+        self.server = loopback_viser_server(port, label="comorph", verbose=False)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._playing = False
