@@ -6,8 +6,10 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
 import comorph
+from comorph.record.run_directory import default_run_directory, safe_run_name
 from pinocchio_reference import assert_physical
 
 
@@ -105,3 +107,55 @@ def test_show_refuses_a_directory_that_is_not_a_run_in_one_line(tmp_path):
     (tmp_path / "result.json").write_text("[1, 2]")
     run = subprocess.run([sys.executable, "-m", "comorph", "show", str(tmp_path)], capture_output=True, text=True)
     assert run.returncode == 2 and "is not a comorph run record" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_an_existing_out_is_refused_unless_overwrite_which_clears_it(tmp_path):
+    out = tmp_path / "run"
+    comorph_cli("optimize", "--iterations", 2, "--no-report", "--no-verify", "--out", out)
+    (out / "figures").mkdir()
+    (out / "figures" / "old.png").write_bytes(b"old")
+    (out / "report.html").write_text("old report")
+    before = (out / "history.jsonl").read_text()
+    refused = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--iterations", "1", "--no-report", "--no-verify", "--out", str(out)], capture_output=True, text=True)
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr and len(refused.stderr.strip().splitlines()) == 1
+    assert "already holds a run; give --overwrite to replace it, --resume" in refused.stderr
+    assert (out / "history.jsonl").read_text() == before and (out / "report.html").exists()
+    comorph_cli("optimize", "--iterations", 1, "--no-report", "--no-verify", "--out", out, "--overwrite")
+    assert len((out / "history.jsonl").read_text().splitlines()) == 1
+    assert sorted(p.name for p in out.iterdir()) == ["design.yaml", "history.jsonl", "result.json", "spec.yaml"]  # the old report and figures went
+
+
+def test_overwrite_never_deletes_a_directory_that_holds_no_run(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    refused = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--iterations", "1", "--out", str(tmp_path), "--overwrite"], capture_output=True, text=True)
+    assert refused.returncode == 2 and "holds other files and no run" in refused.stderr and "Traceback" not in refused.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_a_spec_name_never_takes_the_run_directory_out_of_runs(tmp_path):
+    data = yaml.safe_load(comorph.examples.bundled_spec("manipulator_linear").read_text())
+    data["name"] = "../../escaped"
+    (tmp_path / "work").mkdir()
+    (tmp_path / "work" / "spec.yaml").write_text(yaml.safe_dump(data))
+    comorph_cli("optimize", "spec.yaml", "--iterations", 1, "--no-report", "--no-verify", cwd=tmp_path / "work")
+    assert sorted(p.name for p in (tmp_path / "work" / "runs").iterdir()) == ["escaped-force"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"] and sorted(p.name for p in (tmp_path / "work").iterdir()) == ["runs", "spec.yaml"]
+
+
+@pytest.mark.parametrize(
+    ("name", "directory"),
+    [("../../x", "x"), ("/etc/cron.d/evil", "etc_cron.d_evil"), ("a\\b:c*d", "a_b_c_d"), ("..", "run"), (".hidden", "hidden"), ("ok-name_1.2", "ok-name_1.2"), ("x" * 300, "x" * 80)],
+)
+def test_run_names_are_one_harmless_component_inside_the_parent(tmp_path, name, directory):
+    assert safe_run_name(name) == directory
+    (tmp_path / directory).mkdir()
+    (tmp_path / directory / "result.json").write_text("{}")  # an earlier run is kept: the next name is taken
+    assert default_run_directory(tmp_path, name) == tmp_path / f"{directory}-2"
+
+
+def test_resume_takes_every_option_from_the_run_and_refuses_a_finished_one(force_run):
+    given = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--resume", str(force_run), "--mode", "motion"], capture_output=True, text=True)
+    assert given.returncode == 2 and "error: --mode: --resume continues" in given.stderr and "drop --mode" in given.stderr
+    finished = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--resume", str(force_run)], capture_output=True, text=True)
+    assert finished.returncode == 2 and "Traceback" not in finished.stderr and len(finished.stderr.strip().splitlines()) == 1
+    assert "the run is finished (iteration limit reached), not killed or stopped; continue from it into a new directory with --from-run" in finished.stderr

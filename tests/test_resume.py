@@ -24,10 +24,11 @@ from conftest import MANIPULATOR
 ITERATIONS = 4  # in-process runs: the manipulator, a few ms per iteration
 
 
-def assert_consistent(directory: Path) -> dict:
-    """What a killed run must look like once read: status killed, history.jsonl exactly the committed
-    iterations numbered 1..N, design.yaml that of result.json, no temporary file left."""
+def assert_consistent(directory: Path, status: str = "killed") -> dict:
+    """What a killed (or stopped) run must look like once read: that status, history.jsonl exactly
+    the committed iterations numbered 1..N, design.yaml that of result.json, no temporary file left."""
     record = load_run(directory)
+    assert record["status"] == status
     n = record["iterations"]
     lines = (directory / "history.jsonl").read_text().splitlines()
     assert len(lines) == n == len(load_history(directory))
@@ -226,6 +227,23 @@ def _kill_at(process: subprocess.Popen, directory: Path, iteration: int, delay: 
 
 
 @pytest.mark.slow
+def test_sigterm_stops_a_run_and_resume_finishes_it(tmp_path):
+    directory = tmp_path / "run"
+    process = _optimize(MANIPULATOR, "--iterations", 100, "--out", directory)
+    deadline = time.monotonic() + 120
+    while _committed_lines(directory) < 5 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)
+    process.send_signal(signal.SIGTERM)
+    code, stderr = process.wait(), process.stderr.read()
+    assert code == 2 and f"comorph optimize --resume {directory} continues the run" in stderr, stderr
+    record = assert_consistent(directory, "stopped")
+    assert 4 <= record["iterations"] < 100 and not (directory / "run.lock").exists()
+    resumed = _optimize("--resume", directory)
+    assert resumed.wait() == 0, resumed.stderr.read()
+    assert assert_finished(directory)["iterations"] == 100
+
+
+@pytest.mark.slow
 def test_kill_9_at_random_moments_then_resume_ends_as_the_unkilled_run(tmp_path):
     """`comorph optimize` killed with SIGKILL four times at seeded random moments (and resumed after
     each): after every kill the files agree and the status reads killed; the last --resume finishes
@@ -260,4 +278,5 @@ def test_kill_9_at_random_moments_then_resume_ends_as_the_unkilled_run(tmp_path)
     expected_history = [json.loads(line) for line in (tmp_path / "reference" / "history.jsonl").read_text().splitlines()]
     assert [h["peak_actuator_force"] for h in history] == pytest.approx([h["peak_actuator_force"] for h in expected_history], rel=1e-9)
     assert yaml.safe_load((directory / "design.yaml").read_text())["parameters"].keys() == expected["design"].keys()
+    print(f"final x off the unkilled run's by {np.abs(np.array(final['x_final']) - expected['x_final']).max():.2g}")
     print(f"kills at iterations >= {moments}; history.jsonl one line ahead of result.json at {ahead}, design.yaml behind at {lagging} of {len(moments)} kills")

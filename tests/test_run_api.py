@@ -59,3 +59,20 @@ def test_edit_request_for_an_unknown_parameter_names_the_choices(optimised_in_me
     run, _, _ = optimised_in_memory
     with pytest.raises(comorph.ComorphError, match="unknown design parameter 'nope'; use one of"):
         comorph.EditRequest.for_parameter(run.problem, "nope", 0.001)
+
+
+def test_a_directory_holding_a_run_is_kept_unless_overwrite(optimised_in_memory, tmp_path):
+    run, result, _ = optimised_in_memory
+    saved = run.save(tmp_path / "run")
+    (saved / "report.html").write_text("an earlier report")
+    with pytest.raises(comorph.ComorphError, match=r"^directory: .* already holds a run; give overwrite=True to replace it, Run.load\(.*\).resume\(\) to continue it"):
+        run.optimize(comorph.OptimizeOptions(iterations=1), directory=saved)
+    assert (saved / "report.html").exists() and len((saved / "history.jsonl").read_text().splitlines()) == len(result.history)
+    run.save(saved, overwrite=True)
+    assert not (saved / "report.html").exists() and comorph.Run.load(saved).status == "finished"
+
+
+def test_resume_needs_a_run_directory_that_was_stopped_or_killed():
+    run = comorph.Run.from_spec(MANIPULATOR)
+    with pytest.raises(comorph.ComorphError, match=r"Run.load\(directory\).resume\(\)"):
+        run.resume()

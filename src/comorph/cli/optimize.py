@@ -24,18 +24,36 @@ from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions
 RUN_CHOICES = {"spec_path": "SPEC", "mode": "--mode", "parameter": "--param", "delta": "--delta", "iterations": "--iterations", "rate": "--rate", "strategy": "--strategy", "out": "--out", "from_run": "--from-run", "solver": "--solver", "overwrite": "--overwrite"}
 
 
-@contextmanager
-def interrupted_by_sigterm():
-    """SIGTERM (kill PID) ends the run like Ctrl-C: recorded as `stopped`, so --resume continues it."""
+class StopRequest:
+    """Ctrl-C (SIGINT) or SIGTERM. While the edit steps iterate (`deferred`), the first one stops the
+    run after the iteration in flight is committed, as `stopped` for --resume to continue: an
+    interrupt raised inside a CasADi evaluation is lost or garbles its outputs. A second one, or
+    one at any other time, interrupts at once."""
 
-    def interrupt(signum, frame):
+    def __init__(self):
+        self.deferred, self.requested = False, False
+
+    def handle(self, signum, frame) -> None:
+        if self.deferred and not self.requested:
+            self.requested = True
+            return
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    def check(self) -> None:
+        """Called after each committed iteration."""
+        if self.requested:
+            raise KeyboardInterrupt
+
+
+@contextmanager
+def stop_requests():
+    request = StopRequest()
+    previous = {number: signal.signal(number, request.handle) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield request
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def register(app: typer.Typer) -> None:
@@ -87,7 +105,7 @@ def register(app: typer.Typer) -> None:
             unit = {a.name: a.unit for a in problem.robot.actuators}  # N or N m, by the critical actuator
             resumed = f", resumed after iteration {run.record['iterations']}" if resume is not None else ""
             console.print(f"[bold]{run.spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0.force:.4g} {problem.robot.actuators[peak0.actuator].unit}{resumed}")
-            with interrupted_by_sigterm():
+            with stop_requests() as stop:
                 if resume is None and solver is OptimizeSolver.IPOPT:
                     result = run.optimize_nlp(nlp_options_for(mode), directory=out, overwrite=overwrite)
                 else:
@@ -98,7 +116,9 @@ def register(app: typer.Typer) -> None:
                         def on_iteration(record, x) -> None:
                             text = f"peak {record.peak_actuator_force:8.4g} {unit[record.peak_actuator]}  E {record.constraint_error:.1e}"
                             progress.update(bar, completed=record.iteration, description=text)
+                            stop.check()
 
+                        stop.deferred = True
                         result = run.resume(on_iteration) if resume is not None else run.optimize(options, directory=out, on_iteration=on_iteration, overwrite=overwrite)
         except ComorphError as error:
             fail(str(error))
