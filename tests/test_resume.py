@@ -19,6 +19,7 @@ import yaml
 
 import comorph
 from comorph.record.run_record import RunRecorder, design_iteration, load_history, load_run
+from comorph.solve.nlp import NLP_SOLVER
 from conftest import MANIPULATOR
 
 ITERATIONS = 4  # in-process runs: the manipulator, a few ms per iteration
@@ -188,6 +189,24 @@ def test_an_interrupted_run_reads_stopped_and_resumes_in_place(start, unkilled, 
     assert np.abs(np.array(final["x_final"]) - unkilled["x_final"]).max() <= 1e-9
     with pytest.raises(comorph.ComorphError, match=r"the run is finished .*--from-run"):
         comorph.Run.load(tmp_path / "run").resume()
+
+
+def test_an_error_reads_failed_and_an_ipopt_run_is_not_resumed(start, tmp_path):
+    spec, problem, x0 = start
+
+    def fail(record, x):
+        raise ValueError("a broken callback")
+
+    with pytest.raises(ValueError):
+        comorph.Run(spec, problem, x0).optimize(comorph.OptimizeOptions(iterations=3), directory=tmp_path / "failed", on_iteration=fail)
+    record = assert_consistent(tmp_path / "failed", "failed")
+    assert record["iterations"] == 1 and record["message"] == "ValueError: a broken callback"
+    with pytest.raises(comorph.ComorphError, match=r"the run is failed \(ValueError: a broken callback\), not killed or stopped; start it again with --overwrite"):
+        comorph.Run.load(tmp_path / "failed").resume()
+    recorder = RunRecorder(tmp_path / "ipopt", spec, problem, comorph.OptimizeOptions(), x0, solver=NLP_SOLVER)
+    recorder.close("stopped", "interrupted")
+    with pytest.raises(comorph.ComorphError, match="an IPOPT run is one solve and cannot be resumed"):
+        comorph.Run.load(tmp_path / "ipopt").resume()
 
 
 def test_history_written_ahead_of_its_commit_is_not_read(start, tmp_path):

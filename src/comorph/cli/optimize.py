@@ -120,6 +120,8 @@ def register(app: typer.Typer) -> None:
 
                         stop.deferred = True
                         result = run.resume(on_iteration) if resume is not None else run.optimize(options, directory=out, on_iteration=on_iteration, overwrite=overwrite)
+            if stop.requested:  # it came after the last iteration: the run is complete
+                fail(f"interrupted as the run finished; its record in {out} is complete, verification and report skipped")
         except ComorphError as error:
             fail(str(error))
         except KeyboardInterrupt:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from comorph.errors import ComorphError
 
-try:  # POSIX; without it (Windows) a killed run keeps reading as `running`
-    import fcntl
+try:  # POSIX. Without it (Windows) a run with a run.lock always reads as running: never repaired
+    import fcntl  # behind a live writer's back, but a killed run can then be neither repaired nor resumed.
 except ImportError:  # pragma: no cover - not on the platforms comorph is tested on
     fcntl = None
 
@@ -137,12 +137,13 @@ def lock_owner(directory: Path) -> str | None:
     """'pid N on HOST' while a live process holds the run's lock; None when nobody does (or the
     run has no lock file: it finished, or predates locks)."""
     path = Path(directory) / LOCK_FILE
-    if fcntl is None:
-        return None
     try:
         handle = open(path)
     except OSError:
         return None
+    if fcntl is None:
+        handle.close()
+        return "a process this system cannot check for"
     with handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)

@@ -159,9 +159,9 @@ class RunRecorder:
     """Writes one run's directory as the optimisation goes (the commit order is in the module
     docstring), holding the directory's lock from start to finish."""
 
-    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem | MultiTaskProblem, options: OptimizeOptions, x_initial: np.ndarray, from_run: str | Path | None = None, solver: str | None = None, overwrite: bool = False, command_line: bool = False):
+    def __init__(self, directory: str | Path, spec: Spec, problem: CoDesignProblem | MultiTaskProblem, options: OptimizeOptions, x_initial: np.ndarray, from_run: str | Path | None = None, solver: str | None = None, overwrite: bool = False):
         self._setup(directory, spec, problem, options, x_initial, from_run, solver)
-        prepare_run_directory(self.directory, overwrite, command_line)
+        prepare_run_directory(self.directory, overwrite)
         self.lock = RunLock(self.directory).claim()
         self.history_path.write_text("")
         write_atomically(self.directory / "spec.yaml", yaml.safe_dump(portable_spec_dict(spec), sort_keys=False))
