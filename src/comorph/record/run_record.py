@@ -42,6 +42,12 @@ RESUMABLE = ("killed", "stopped")
 _DESIGN_HEADER = "# comorph: the design after iteration {} of the run in this directory\n"
 
 
+def yaml_text(data: dict) -> str:
+    """YAML of plain data, through libyaml's emitter when PyYAML has it: the pure-Python one took
+    80 % of a commit (50 ms of 70 ms on the manipulator). The same representer, so the same values."""
+    return yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False)
+
+
 def write_atomically(path: Path, text: str) -> None:
     """Write-then-rename: a reader (or a crash of this process) never sees a half-written file.
     No fsync: it tripled the time per iteration and only guards against an OS crash."""
@@ -164,7 +170,7 @@ class RunRecorder:
         prepare_run_directory(self.directory, overwrite)
         self.lock = RunLock(self.directory).claim()
         self.history_path.write_text("")
-        write_atomically(self.directory / "spec.yaml", yaml.safe_dump(portable_spec_dict(spec), sort_keys=False))
+        write_atomically(self.directory / "spec.yaml", yaml_text(portable_spec_dict(spec)))
         self._commit(x_initial, 0, "running")
 
     @classmethod
@@ -195,6 +201,7 @@ class RunRecorder:
         self.history_path = self.directory / "history.jsonl"
         self.started = process_identity()
         self.iterations, self.x = 0, x_initial
+        self.initial_summary = point_summary(problem, x_initial)  # once: it is in every commit
 
     def record_iteration(self, record: IterationRecord, x: np.ndarray) -> None:
         self.record_history([record], x)
@@ -237,7 +244,7 @@ class RunRecorder:
             "tasks": self.spec.task_names if self.spec.multi_task else None,
             "actuators": self.problem.robot.actuator_names,
             "joints": self.problem.robot.joint_names,
-            "initial": point_summary(self.problem, self.x_initial),
+            "initial": self.initial_summary,
             "final": point_summary(self.problem, x),
             "design": self.problem.design_dict(x),
             "x_initial": self.x_initial.tolist(),
@@ -245,7 +252,7 @@ class RunRecorder:
         }
         design = self.directory / "design.yaml"
         pending = design.with_name(design.name + ".tmp")
-        pending.write_text(_DESIGN_HEADER.format(iterations) + yaml.safe_dump(design_spec(self.spec, self.problem, x), sort_keys=False))
+        pending.write_text(_DESIGN_HEADER.format(iterations) + yaml_text(design_spec(self.spec, self.problem, x)))
         write_atomically(self.directory / "result.json", json.dumps(result, indent=1))  # the commit
         os.replace(pending, design)
         self.x, self.iterations = x, iterations
