@@ -161,7 +161,7 @@ def test_status_is_running_while_the_writer_lives_and_killed_once_it_is_gone(sta
     recorder.lock.release(remove=False)  # the process dies: the kernel drops its lock
     record = load_run(tmp_path / "run")
     assert record["status"] == "killed" and f"pid {os.getpid()}" in record["message"]
-    assert json.loads((tmp_path / "run" / "result.json").read_text())["status"] == "running"  # read as killed, not rewritten
+    assert json.loads((tmp_path / "run" / "result.json").read_text())["status"] == "killed"  # written there by the first reader
 
 
 def test_an_interrupted_run_reads_stopped_and_resumes_in_place(start, unkilled, tmp_path):

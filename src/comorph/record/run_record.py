@@ -11,7 +11,7 @@ Readers trust result.json and the first `iterations` lines of history.jsonl (`lo
 When the writer is gone (its lock is free, record/run_directory.py) but result.json says
 `running`, the run reads as `killed` and `load_run` finishes the commit on disk: history.jsonl
 cut to `iterations` lines, a design.yaml.tmp of that iteration renamed into place, stale temporary
-files removed. A run interrupted from inside (Ctrl-C, SIGTERM, an exception) records `stopped` or
+files removed, and `killed` written into result.json. A run interrupted from inside (Ctrl-C, SIGTERM, an exception) records `stopped` or
 `failed` itself. `Run.resume` continues a killed or stopped run with the options result.json holds.
 """
 
@@ -181,8 +181,8 @@ class RunRecorder:
         options = options_from_dict(record["options"], directory)
         self._setup(directory, spec, problem, options, np.asarray(record["x_initial"], dtype=float), record.get("from_run"), record["solver"])
         self.lock = RunLock(directory).claim()
-        now = _read_result(directory)  # as it is now that nobody else can write it; `running` means killed
-        if now.get("status") not in ("running", "stopped") or now.get("iterations") != record["iterations"]:
+        now = _read_result(directory)  # as it is now that nobody else can write it; `running` means killed too
+        if now.get("status") not in ("running", *RESUMABLE) or now.get("iterations") != record["iterations"]:
             self.lock.release(remove=False)
             raise ComorphError(f"{directory}: changed while it was being resumed (now {now.get('status')} at iteration {now.get('iterations')}); try again")
         _settle(directory, record["iterations"])
@@ -277,14 +277,19 @@ def trim_history(path: Path, iterations: int) -> None:
         write_atomically(path, "".join(line if line.endswith("\n") else line + "\n" for line in lines[:iterations]))
 
 
-def settle_killed_run(directory: Path, iterations: int) -> None:
-    """Finish on disk what a killed writer left half done (`_settle`), under the run's lock, so
-    never while a resume starts; a read-only directory is left as it is (readers still trim)."""
+def settle_killed_run(directory: Path, run: dict) -> None:
+    """Finish on disk what a dead writer left half done (`_settle`) and, for a run read as killed,
+    write that status into result.json; under the run's lock, so never while a resume starts. A
+    read-only directory is left as it is (readers still trim)."""
     lock = RunLock(directory)
     try:
         if lock.acquire(wait=0.0, identify=False):
-            _settle(directory, iterations)
-    except OSError:
+            _settle(directory, int(run.get("iterations", 0)))
+            now = _read_result(directory)
+            if run["status"] == "killed" and now.get("status") == "running" and now.get("iterations") == run.get("iterations"):
+                now["status"], now["message"] = run["status"], run["message"]
+                write_atomically(directory / "result.json", json.dumps(now, indent=1))
+    except (OSError, ComorphError):
         pass
     finally:
         lock.release(remove=False)
@@ -331,7 +336,7 @@ def load_run(directory: str | Path) -> dict:
             owner = run.get("process") or {}
             run["message"] = f"the process writing it (pid {owner.get('pid', '?')} on {owner.get('host', '?')}) ended without finishing after iteration {run.get('iterations', 0)}"
     if run["status"] == "killed" or (run["status"] != "running" and any(directory.glob("*.tmp"))):
-        settle_killed_run(directory, int(run.get("iterations", 0)))  # e.g. killed while it wrote its last status
+        settle_killed_run(directory, run)  # also a run killed while it wrote its last status
     return run
 
 
