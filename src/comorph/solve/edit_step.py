@@ -207,7 +207,7 @@ def solve_edit_step(
     return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
 
 
-REACHABLE_FRACTION_TIME_LIMIT = 10.0  # s
+REACHABLE_FRACTION_TIME_LIMIT = 2.0  # s: an accelerator only (without an answer, shorter steps are tried)
 
 
 def largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in) -> float | None:
