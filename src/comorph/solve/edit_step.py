@@ -23,6 +23,10 @@ from comorph.solve.active_set import LeastNormQP
 # Keep linearised inequalities this far inside their bounds (m or rad), so that the
 # retraction's second-order drift does not cross them.
 INEQUALITY_MARGIN = 1e-4
+# How far a QP answer may miss the linearised rows. Equalities: the dependent rows of a cyclic plan
+# leave the regularised KKT solve about 1e-7 off, and the retraction after the step removes it.
+STEP_EQUALITY_TOLERANCE = 1e-6
+STEP_INEQUALITY_TOLERANCE = 1e-7
 
 
 @dataclass(frozen=True)
@@ -153,9 +157,9 @@ def solve_edit_step(
 
     def satisfies(u: np.ndarray, t: float) -> bool:
         """Whether scaled step u really satisfies the linearised constraints."""
-        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > 1e-7:
+        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
             return False
-        return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= 1e-7
+        return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
 
     def solve(t: float) -> np.ndarray | None:
         if solver is QPSolver.ACTIVE_SET:
@@ -178,9 +182,9 @@ def solve_edit_step(
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > 1e-7:
+        if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
             return None
-        if (-A2z @ dz - (h_in + in_y * t)).max(initial=0.0) > 1e-7:
+        if (-A2z @ dz - (h_in + in_y * t)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             return None
         dx = np.zeros(n)
         dx[free] = dz

@@ -27,7 +27,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.edit_step import EditStep, Linearization, QPSolver, StepWeights, inequality_margins, largest_reachable_fraction, weight_vector
+from comorph.solve.edit_step import STEP_EQUALITY_TOLERANCE, STEP_INEQUALITY_TOLERANCE, EditStep, Linearization, QPSolver, StepWeights, inequality_margins, largest_reachable_fraction, weight_vector
 
 # Forces within this share of the peak (or 3 rates, if more) get a band row.
 CANDIDATE_SHARE = 0.1
@@ -101,9 +101,9 @@ def solve_minimax_step(
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - b_eq).max(initial=0.0) > 1e-7:
+        if np.abs(A1z @ dz - b_eq).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
             return None
-        if (-A2z @ dz - h_in).max(initial=0.0) > 1e-7 or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > 1e-7:
+        if (-A2z @ dz - h_in).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             return None
         dx = np.zeros(n)
         dx[free] = dz
