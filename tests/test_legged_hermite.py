@@ -18,6 +18,7 @@ from comorph.plan.from_spec import plan_from_spec
 from comorph.plan.gaits import gait_plan
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
+from comorph.solve.retraction import project_motion
 
 SERVO = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
 LINEAR_SLOW = bundled_spec("quadruped_linear", "slow.yaml")
@@ -96,3 +97,19 @@ def test_the_restoration_qp_steps_make_a_legged_start_valid_with_the_design_held
     x = restore_by_qp_steps(problem, x0)
     assert is_valid_start(problem, x)
     assert np.array_equal(problem.layout.design(x), problem.layout.design(x0))
+
+
+def test_the_retraction_keeps_a_plan_scale_that_equal_bounds_hold():
+    """Tetrabot's walk may stretch its plan in x and y but not in z (bounds 1 and 1): moving the
+    curve and the forces onto the equalities leaves kappa_z exactly on its bound."""
+    path = bundled_spec("tetrabot", "walking.yaml")
+    data = yaml.safe_load(path.read_text())
+    data["task"].update(frames=17, transcription="hermite")
+    data["task"]["gait"]["four_foot_support"] = 0.25
+    problem = comorph.problem_from_spec(comorph.parse_spec(data, directory=path.parent))
+    x0 = problem.initial_guess()
+    x = x0.copy()
+    x[problem.layout.q_index[5:9, 6:]] += 1e-3  # a few frames' joints off the manifold
+    y = project_motion(problem, x)
+    assert problem.constraint_error(y) < 1e-10
+    assert problem.layout.kappa(y)[2] == 1.0 and problem.layout.kappa(x0)[2] == 1.0

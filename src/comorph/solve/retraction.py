@@ -59,6 +59,11 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
     be able to; moving the curve and the forces together can."""
     layout = problem.layout
     free = layout.motion_index if not hasattr(layout, "layouts") else np.arange(layout.n_design, layout.size)
+    for task in problem.task_problems.values():  # a plan scale held by equal bounds stays put
+        plan = task.plan
+        if plan.has_plan_scale:
+            held = task.layout.plan_scale_index[np.asarray(plan.plan_scale_lower) == np.asarray(plan.plan_scale_upper)]
+            free = np.setdiff1d(free, held)
     w = weight_vector(problem, weights)
     for task in problem.task_problems.values():  # knot velocities and accelerations as dear as positions: the
         if task.layout.derivative_knots:  # forces take up what they can, and speed limits stay clear
