@@ -159,3 +159,80 @@ def test_resume_takes_every_option_from_the_run_and_refuses_a_finished_one(force
     finished = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--resume", str(force_run)], capture_output=True, text=True)
     assert finished.returncode == 2 and "Traceback" not in finished.stderr and len(finished.stderr.strip().splitlines()) == 1
     assert "the run is finished (iteration limit reached), not killed or stopped; continue from it into a new directory with --from-run" in finished.stderr
+
+
+def comorph_run(*args, cwd=None):
+    """The CLI's exit status, stdout and stderr (for commands that may fail)."""
+    done = subprocess.run([sys.executable, "-m", "comorph", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return done.returncode, done.stdout, done.stderr
+
+
+def test_param_without_mode_edits_that_parameter(tmp_path):
+    """--param and --delta alone imply --mode param: never a silent force co-design."""
+    comorph_cli("optimize", "--param", "link1_length", "--delta", 0.001, "--iterations", 2, "--no-report", "--no-verify", "--out", tmp_path / "edit")
+    result = json.loads((tmp_path / "edit" / "result.json").read_text())
+    assert result["mode"] == "param" and result["parameter"] == "link1_length"
+    assert result["final"]["design"]["link1_length"] == pytest.approx(result["initial"]["design"]["link1_length"] + 0.002, abs=1e-12)
+
+
+@pytest.mark.parametrize("args", [["--mode", "force", "--param", "link1_length", "--delta", "0.001"], ["--mode", "motion", "--delta", "0.001"]])
+def test_param_with_another_mode_is_refused_in_one_line(tmp_path, args):
+    code, _, stderr = comorph_run("optimize", *args, "--out", tmp_path / "run")
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr
+    assert "edits one design parameter" in stderr and "drop --mode" in stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_stop_reason_is_in_plain_words_with_units(tmp_path):
+    """The run stops on its own (no iteration limit): the line says what stopped it and what the
+    last step asked for, with the actuator's unit, and no solver warning reaches the terminal."""
+    code, stdout, stderr = comorph_run("optimize", "--mode", "motion", "--no-report", "--no-verify", "--out", tmp_path / "motion")
+    assert code == 0, stderr
+    line = next(line for line in stdout.splitlines() if line.startswith("stopped after"))
+    result = json.loads((tmp_path / "motion" / "result.json").read_text())
+    assert result["iterations"] < 1000 and f"stopped after {result['iterations']} of 1000 iterations: {result['stop_reason']}." in line
+    assert "The last step asked for every actuator force within" in line and " N peak" in line
+    for jargon in ("of the request)", "by -1%", "0.0156"):
+        assert jargon not in line
+    assert "UserWarning" not in stderr and "Clarabel.rs" not in stderr, stderr
+
+
+def test_version_prints_the_package_version():
+    assert comorph_cli("--version").strip() == f"comorph {comorph.__version__}"
+
+
+def test_examples_lists_every_bundled_example_and_copies_one(tmp_path):
+    from comorph.examples import example_names
+
+    text = comorph_cli("examples")
+    lines = text.splitlines()
+    for name in example_names():
+        line = next(line for line in lines if line.startswith(name + " "))
+        assert len(line.split()) > 3  # a description follows the name
+    assert "manipulator_linear" in example_names() and "section 5.1" in text and "(spec.yaml)" in text
+    comorph_cli("examples", "copy", "tetrabot", cwd=tmp_path)
+    assert sorted(p.name for p in (tmp_path / "tetrabot").iterdir()) == ["README.md", "both.yaml", "rolling.yaml", "walking.yaml"]
+    assert comorph.load_spec(tmp_path / "tetrabot" / "both.yaml").multi_task  # its {spec: rolling.yaml} tasks still resolve
+    comorph_cli("examples", "copy", "manipulator_linear", tmp_path / "mine")
+    assert (tmp_path / "mine" / "spec.yaml").read_text() == (comorph.examples.examples_directory() / "manipulator_linear" / "spec.yaml").read_text()
+    for args in (["copy", "tetrabot", tmp_path / "mine"], ["copy", "no_such_robot"]):
+        code, _, stderr = comorph_run("examples", *args, cwd=tmp_path)
+        assert code == 2 and stderr.startswith("error: examples") and len(stderr.strip().splitlines()) == 1, stderr
+
+
+def test_new_writes_a_commented_spec_that_optimize_runs(tmp_path):
+    comorph_cli("new", "my_arm", cwd=tmp_path)
+    path = tmp_path / "my_arm.yaml"
+    text = path.read_text()
+    assert text.count("\n#") > 5 and "comorph optimize my_arm.yaml" in text
+    spec = comorph.load_spec(path)
+    assert spec.name == "my_arm" and spec.parameters
+    comorph_cli("optimize", "my_arm.yaml", "--iterations", 3, "--no-report", "--out", "run", cwd=tmp_path)
+    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    assert result["spec_name"] == "my_arm" and result["iterations"] >= 1
+    assert result["final"]["peak_actuator_force"] < result["initial"]["peak_actuator_force"]
+    assert json.loads((tmp_path / "run" / "verification.json").read_text())["holds"]
+    code, _, stderr = comorph_run("new", "my_arm", cwd=tmp_path)
+    assert code == 2 and "exists" in stderr and "--force" in stderr
+    code, _, stderr = comorph_run("new", "../bad name", cwd=tmp_path)
+    assert code == 2 and stderr.startswith("error: NAME") and len(stderr.strip().splitlines()) == 1

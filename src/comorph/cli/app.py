@@ -22,6 +22,8 @@ COMMAND_MODULES: list[str] = [
     "comorph.cli.verify",
     "comorph.cli.view",
     "comorph.cli.import_urdf",
+    "comorph.cli.examples",
+    "comorph.cli.new",
 ]
 
 for _name in COMMAND_MODULES:

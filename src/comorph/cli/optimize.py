@@ -17,8 +17,29 @@ from comorph.errors import ComorphError
 from comorph.examples import bundled_spec
 from comorph.record.run_directory import check_run_directory
 from comorph.run import Run
-from comorph.solve.nlp import OptimizeSolver, nlp_options_for
-from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions
+from comorph.solve.nlp import NLPResult, OptimizeSolver, nlp_options_for
+from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions, OptimizeResult, StopReason
+
+
+def chosen_mode(mode: EditMode | None, parameter: str | None, delta: float | None) -> EditMode:
+    """The edit mode: as given, or param when --param or --delta is given without --mode (a length
+    edit must never silently run force co-design); --param with another --mode is refused."""
+    edits = parameter is not None or delta is not None
+    if mode is None:
+        return EditMode.PARAMETER if edits else EditMode.FORCE
+    if edits and mode is not EditMode.PARAMETER:
+        given = "--param" if parameter is not None else "--delta"
+        fail(f"{given} edits one design parameter, but --mode {mode.value} lowers the peak force; drop --mode (or give --mode param), or drop --param and --delta")
+    return mode
+
+
+def stop_text(result: OptimizeResult | NLPResult, iterations: int) -> str:
+    """Why the run stopped, for the robot's designer: what stopped it, then what the last step asked for."""
+    done = len(result.history)
+    text = f"stopped after {done} of {iterations} iterations: {result.stop_reason.value}."
+    if result.stop_reason is StopReason.ITERATION_LIMIT:
+        return text + " More iterations (--iterations) may lower the peak further."
+    return f"{text} {result.message}" if result.message else text
 
 # What a run's options are made of (parameter: as written): --resume takes them from the run, so none may be given with it.
 RUN_CHOICES = {"spec_path": "SPEC", "mode": "--mode", "parameter": "--param", "delta": "--delta", "iterations": "--iterations", "rate": "--rate", "strategy": "--strategy", "out": "--out", "from_run": "--from-run", "solver": "--solver", "overwrite": "--overwrite"}
@@ -61,8 +82,8 @@ def register(app: typer.Typer) -> None:
     def optimize_command(
         ctx: typer.Context,
         spec_path: Path | None = typer.Argument(None, metavar="SPEC", help="Robot and task spec (YAML). Default: the bundled manipulator."),
-        mode: EditMode = typer.Option(EditMode.FORCE, "--mode", help="force: co-design; motion: design pinned; param: edit one parameter."),
-        parameter: str | None = typer.Option(None, "--param", help="Design parameter to edit (--mode param)."),
+        mode: EditMode | None = typer.Option(None, "--mode", show_default=False, help="force (default): co-design; motion: design pinned; param: edit one parameter (the default when --param is given)."),
+        parameter: str | None = typer.Option(None, "--param", help="Design parameter to edit (implies --mode param)."),
         delta: float | None = typer.Option(None, "--delta", help="Change of --param per iteration, SI units (0.001 = +1 mm)."),
         iterations: int = typer.Option(1000, "--iterations", min=1, help="Iteration limit (the paper used 1000)."),
         rate: float = typer.Option(0.01, "--rate", help="Share of the peak force removed per iteration (force and motion modes)."),
@@ -77,6 +98,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Co-optimise design and motion so the task needs less actuator force."""
         warnings.showwarning = show_warning
+        mode = chosen_mode(mode, parameter, delta)
         try:
             if resume is not None:
                 given = [written for name, written in RUN_CHOICES.items() if getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"]
@@ -128,7 +150,7 @@ def register(app: typer.Typer) -> None:
             fail(f"interrupted; the accepted iterations so far are in {out}, and comorph optimize --resume {out} continues the run" if out else "interrupted before the run started")
         final = problem.peak(result.x)
         change = 100.0 * (final.force - peak0.force) / peak0.force
-        console.print(f"stopped after {len(result.history)} iterations: {result.stop_reason.value}" + (f" ({result.message})" if result.message else ""))
+        console.print(stop_text(result, iterations), highlight=False, soft_wrap=True)
         units = problem.robot.actuators[peak0.actuator].unit, problem.robot.actuators[final.actuator].unit
         console.print(f"peak actuator force {peak0.force:.4g} {units[0]} -> {final.force:.4g} {units[1]} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
         if run.spec.multi_task:

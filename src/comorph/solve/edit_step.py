@@ -8,6 +8,7 @@ LP finds the largest reachable fraction t of dy and the step says so.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -62,7 +63,7 @@ class EditRequest:
         names = problem.robot.parameter_names
         if name not in names:
             raise ComorphError(f"parameter: unknown design parameter '{name}'; use one of {names}")
-        return cls(np.array([names.index(name)]), np.array([float(delta)]), f"{name} by {delta:+.4g}")
+        return cls(np.array([names.index(name)]), np.array([float(delta)]), f"{name} {1000 * abs(delta):.4g} mm {'longer' if delta >= 0 else 'shorter'}")
 
     def solve(self, problem, lin: Linearization, x: np.ndarray, scale: float, weights: StepWeights, solver: QPSolver) -> EditStep:
         """The edit step for `scale` times the requested change."""
@@ -171,7 +172,7 @@ def solve_edit_step(
         fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
         problem_qp = qpsolvers.Problem(P, np.zeros(len(free)), G_in, h_in + in_y * t, A_eq, b_eq - eq_y * t)
         options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
-        solution = qpsolvers.solve_problem(problem_qp, solver=fallback.value, **options)
+        solution = solve_qp_quietly(problem_qp, fallback, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
         return solution.x if satisfies(solution.x, t) else None
@@ -202,13 +203,22 @@ def solve_edit_step(
                 return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
         return EditStep(None, 0.0, False, "the requested change is not reachable from here (no QP step of 1/16 of it or more is feasible)")
     if fraction <= 0.0:
-        return EditStep(None, 0.0, False, "the requested change is not reachable from here (linearised constraints block it)")
+        return EditStep(None, 0.0, False, "the robot's limits allow none of it from here")
     # Back off slightly from the LP's vertex so the QP is strictly feasible.
     fraction *= 0.99
     dx = qp(fraction)
     if dx is None:
-        return EditStep(None, 0.0, False, "the QP failed even for the largest reachable fraction")
-    return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
+        return EditStep(None, 0.0, False, "the step's quadratic program could not be solved even for the largest possible share of it: a numerical failure")
+    return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable within the robot's limits; took that")
+
+
+def solve_qp_quietly(problem_qp: qpsolvers.Problem, solver: QPSolver, **options) -> qpsolvers.Solution:
+    """qpsolvers' solve without its warnings ("Clarabel.rs terminated with status
+    PrimalInfeasible"): every caller checks `solution.found` and handles a failure (a smaller
+    step, then a stop reason in words), so the raw warning would only alarm."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return qpsolvers.solve_problem(problem_qp, solver=solver.value, **options)
 
 
 REACHABLE_FRACTION_TIME_LIMIT = 2.0  # s: an accelerator only (without an answer, shorter steps are tried)

@@ -27,7 +27,19 @@ import qpsolvers
 import scipy.sparse as sp
 
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.edit_step import STEP_EQUALITY_TOLERANCE, STEP_INEQUALITY_TOLERANCE, EditStep, Linearization, QPSolver, StepWeights, inequality_margins, largest_reachable_fraction, weight_vector
+from comorph.solve.edit_step import (
+    STEP_EQUALITY_TOLERANCE,
+    STEP_INEQUALITY_TOLERANCE,
+    EditStep,
+    Linearization,
+    QPSolver,
+    StepWeights,
+    inequality_margins,
+    largest_reachable_fraction,
+    solve_qp_quietly,
+    weight_vector,
+)
+from comorph.solve.options import effort_text
 
 # Forces within this share of the peak (or 3 rates, if more) get a band row.
 CANDIDATE_SHARE = 0.1
@@ -90,7 +102,7 @@ def solve_minimax_step(
                 return u
         fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
         options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
-        solution = qpsolvers.solve_problem(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b_eq), solver=fallback.value, **options)
+        solution = solve_qp_quietly(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b_eq), fallback, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
         return solution.x
@@ -119,14 +131,14 @@ def solve_minimax_step(
     if theta is None:  # the LP gave no answer in its time limit: the caller tries a smaller band
         return EditStep(None, 0.0, True, "the reachable share of the band could not be computed in time")
     if theta <= 0.0:
-        return EditStep(None, 0.0, False, "no actuator force can come down from here (linearised constraints block it)")
+        return EditStep(None, 0.0, False, "the robot's limits let no actuator force near the peak come down from here")
     if theta >= 1.0:  # the whole band is feasible: the QP solver, not the constraints, failed
-        return EditStep(None, 0.0, True, f"the QP solver ({solver.value}) failed although the band is reachable")
+        return EditStep(None, 0.0, True, f"the step's quadratic program could not be solved ({solver.value}, then Clarabel) although the robot's limits allow it: a numerical failure")
     theta *= 0.99  # back off from the LP's vertex so the QP is strictly feasible
     dx = qp(theta)
     if dx is None:
-        return EditStep(None, 0.0, True, f"the QP solver ({solver.value}) failed for the largest reachable band")
-    return EditStep(dx, theta, True, f"only {theta:.1%} of the requested band is reachable; took that")
+        return EditStep(None, 0.0, True, f"the step's quadratic program could not be solved ({solver.value}, then Clarabel) for the largest possible cut: a numerical failure")
+    return EditStep(dx, theta, True, f"only {theta:.1%} of the requested cut is reachable within the robot's limits; took that")
 
 
 @dataclass(frozen=True)
@@ -153,5 +165,7 @@ class Minimax:
     active_rows: set = dataclasses.field(default_factory=set, compare=False)  # warm start of the next QP
 
     def request(self, problem: CoDesignProblem, x: np.ndarray) -> MinimaxRequest:
-        peak = problem.peak_actuator_force(x)
-        return MinimaxRequest(self.rate, self.pin_design, f"every actuator force within {peak:.4g} by -{self.rate:.0%}", active_rows=self.active_rows)
+        peak = problem.peak(x)
+        unit = problem.robot.actuators[peak.actuator].unit
+        band = effort_text((1.0 - self.rate) * peak.force, unit)
+        return MinimaxRequest(self.rate, self.pin_design, f"every actuator force within {band} ({self.rate:.0%} below the {effort_text(peak.force, unit)} peak)", active_rows=self.active_rows)

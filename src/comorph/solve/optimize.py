@@ -11,7 +11,7 @@ import numpy as np
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import Linearization
-from comorph.solve.options import EditMode, ForceStrategy, IterationRecord, OptimizeOptions, OptimizeResult, StopReason
+from comorph.solve.options import EditMode, ForceStrategy, IterationRecord, OptimizeOptions, OptimizeResult, StopReason, effort_text
 from comorph.solve.retraction import retract
 from comorph.solve.strategies import make_strategy
 
@@ -32,6 +32,11 @@ def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, reques
         design=problem.design_dict(x),
         timings=timings or {},
     )
+
+
+def stop_message(request: str, why: str) -> str:
+    """Why the last iteration found no step, as a sentence: what it asked for, and what happened."""
+    return f"The last step asked for {request}; {why}."
 
 
 def check_starting_point(problem: CoDesignProblem, x0: np.ndarray, options: OptimizeOptions) -> None:
@@ -63,16 +68,17 @@ def optimize(
         timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
         scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
         message = ""
-        peak = problem.peak_actuator_force(x)
+        peak = problem.peak(x)
+        unit = problem.robot.actuators[peak.actuator].unit
         while scale >= options.min_fraction:
             t0 = time.perf_counter()
             step = request.solve(problem, lin, x, scale, options.weights, options.solver)
             timings["qp"] += time.perf_counter() - t0
             if not step.reachable:
-                failure, message = StopReason.UNREACHABLE, step.message
+                failure, message = StopReason.UNREACHABLE, f"{step.message}; the tightest limit now: {problem.tightest_inequality(x)}"
                 break
             if step.dx is None:  # the QP solver failed on a reachable request: try half of it
-                failure, message = StopReason.UNREACHABLE, f"{step.message} at {scale:.3g} of the request"
+                failure, message = StopReason.SOLVER_FAILED, f"{step.message}, down to {scale:.1%} of it"
                 scale /= 2.0
                 continue
             t0 = time.perf_counter()
@@ -82,29 +88,33 @@ def optimize(
             timings["retraction"] += time.perf_counter() - t0
             valid = error <= options.error_threshold and violation <= options.inequality_tolerance
             new_peak = problem.peak_actuator_force(candidate)
-            if valid and (not request.descent or new_peak < peak):
+            if valid and (not request.descent or new_peak < peak.force):
                 accepted = (candidate, scale * step.fraction, step.message)
                 break
             if valid:  # a descent request whose peak did not fall: the steps shrink below use
                 failure = StopReason.STALLED
-                message = f"the peak did not fall ({new_peak:.4g}, was {peak:.4g}) at {scale:.3g} of the request"
+                before, after = effort_text(peak.force, unit), effort_text(new_peak, unit)
+                outcome = f"did not lower the {before} peak" if after == before else f"left the peak at {after} (it was {before})"
+                message = f"even {scale:.1%} of it (the smallest step tried) {outcome}"
             else:
                 failure = StopReason.ERROR_THRESHOLD
-                message = f"after retraction E = {error:.3g}, worst inequality violation {violation:.3g} at {scale:.3g} of the request: {problem.tightest_inequality(candidate)}"
+                broken = f"a limit is exceeded by {violation:.2g}" if violation > options.inequality_tolerance else f"the dynamics and the task are off by E = {error:.2g} (at most {options.error_threshold:g} is allowed)"
+                message = f"after even {scale:.1%} of it the motion could not be pulled back onto the constraints: {broken}; the tightest limit: {problem.tightest_inequality(candidate)}"
             scale /= 2.0
         if accepted is None:
-            return OptimizeResult(x0, x, history, failure, f"{request.description}: {message}")
+            return OptimizeResult(x0, x, history, failure, stop_message(request.description, message))
         x, fraction, step_message = accepted
         if scale < 1.0:
-            step_message = f"retraction failed for larger steps; took {fraction:.1%} of the requested change"
-        if fraction < 1.0:
-            step_message += f"; limited by {problem.tightest_inequality(x)}"
+            step_message = f"retraction failed for larger steps (their motion could not be made valid again); took {fraction:.1%} of the requested change"
+        limit = problem.tightest_inequality(x) if fraction < 1.0 else ""
+        if limit:
+            step_message += f"; limited by {limit}"
         record = point_record(problem, x, iteration, request.description, fraction, step_message, timings)
         history.append(record)
         if on_iteration is not None:
             on_iteration(record, x)
         if fraction < options.min_fraction:
-            return OptimizeResult(x0, x, history, StopReason.STALLED, f"{request.description}: {step_message}")
+            return OptimizeResult(x0, x, history, StopReason.STALLED, stop_message(request.description, f"only {fraction:.1%} of it was possible, limited by {limit}"))
     return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")
 
 

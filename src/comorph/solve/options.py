@@ -3,6 +3,7 @@ strategies, the run record and the command line share."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -23,10 +24,31 @@ class EditMode(str, Enum):
 
 
 class StopReason(str, Enum):
-    ITERATION_LIMIT = "iteration limit reached"
-    ERROR_THRESHOLD = "constraint error above threshold after retraction (paper's stop rule)"
-    UNREACHABLE = "requested change not reachable: constraints block it"
-    STALLED = "steps fell below the minimum fraction of the requested change"
+    """Why a run stopped, in words for the robot's designer (result.json's `stop_reason`)."""
+
+    ITERATION_LIMIT = "reached the iteration limit"
+    ERROR_THRESHOLD = "no step, however small, kept the motion physically valid"  # the paper's stop rule, after halving
+    UNREACHABLE = "the robot's limits allow no further change"
+    STALLED = "the steps became too small to go on"  # a descent that no longer lowers the peak, or a change the limits all but block
+    SOLVER_FAILED = "the step could not be computed (a numerical failure of the QP solvers, not a limit of the robot)"
+
+
+def effort_number(value: float, unit: str) -> str:
+    """An actuator's force or torque as text, with the digits that fit it: a linear actuator's N to
+    0.1 N (whole newtons from 1 kN up), a servo's N m to three significant digits."""
+    if not math.isfinite(value):
+        return str(value)
+    if unit == "N m":
+        if value == 0.0:
+            return "0"
+        rounded = float(f"{value:.3g}")  # 0.9996 rounds to 1.00, not 1.000
+        return f"{rounded:.{max(0, 2 - math.floor(math.log10(abs(rounded))))}f}"
+    return f"{value:.1f}" if abs(value) < 1000.0 else f"{value:.0f}"
+
+
+def effort_text(value: float, unit: str) -> str:
+    """effort_number with its unit: "104.3 N", "0.163 N m"."""
+    return f"{effort_number(value, unit)} {unit}"
 
 
 @dataclass(frozen=True)

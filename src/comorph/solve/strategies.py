@@ -11,7 +11,7 @@ from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import EditRequest
 from comorph.solve.minimax import Minimax
-from comorph.solve.options import EditMode, ForceStrategy
+from comorph.solve.options import EditMode, ForceStrategy, effort_text
 
 
 @dataclass(frozen=True)
@@ -28,8 +28,9 @@ class ForceDriven:
         if self.pin_design:
             pinned += list(problem.layout.design_index)
             delta += [0.0] * problem.layout.n_design
-        name = problem.robot.actuator_names[actuator]
-        return EditRequest(np.array(pinned), np.array(delta), f"{name} at frame {frame}: {peak:.4g} N by -{self.rate:.0%}")
+        name, unit = problem.robot.actuator_names[actuator], problem.robot.actuators[actuator].unit
+        description = f"{name}'s {effort_text(peak, unit)} at frame {frame} {self.rate:.0%} lower (the peak)"
+        return EditRequest(np.array(pinned), np.array(delta), description)
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ class ParameterDriven:
         bound = problem.robot.design_upper[index] if self.delta > 0 else problem.robot.design_lower[index]
         room = abs(bound - x[index])
         if room < abs(self.delta):
-            request = dataclasses.replace(request, description=request.description + f" (its {'upper' if self.delta > 0 else 'lower'} bound {bound:g} is {room:.3g} away)")
+            request = dataclasses.replace(request, description=request.description + f" (its {'upper' if self.delta > 0 else 'lower'} bound {1000 * bound:g} mm is {1000 * room:.3g} mm away)")
         return request
 
 
