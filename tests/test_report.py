@@ -126,10 +126,26 @@ def _tables(report):
     return parser.tables
 
 
-def _check_cell(cell, value, number_format):
+def _check_cell(cell, value, number_format, scale=1.0):
     exact, text = cell
     assert float(exact) == value  # the full value, exactly
-    assert text == format(value, number_format)  # and its rounded display
+    assert text == format(value * scale, number_format)  # and its rounded display
+
+
+def _check_effort(cell, value, unit):
+    """A force in N to 0.1 N, a torque in N m to three significant digits (the value kept exactly)."""
+    exact, text = cell
+    assert float(exact) == value
+    if unit == "N":
+        assert text == (f"{value:.1f}" if value < 1000 else f"{value:.0f}")
+    else:
+        digits = text.replace("-", "").replace(".", "").lstrip("0")
+        assert len(digits) == 3 and float(text) == pytest.approx(value, rel=5e-3), text
+
+
+def _units(run_dir):
+    spec = yaml.safe_load((Path(run_dir) / "spec.yaml").read_text())
+    return {a["name"]: "N" if a["type"] == "linear" else "N m" for a in spec["actuators"]}
 
 
 def test_report_and_figures_are_written_and_not_blank(runs):
@@ -162,13 +178,16 @@ def test_comparison_table_equals_result_json(runs):
     table = _tables(report)["comparison"]
     force, edit, motion = (_json(root / n / "result.json") for n in ("force", "edit", "motion"))
     points = [force["initial"], force["final"], edit["final"], motion["final"]]
-    assert table["headers"][1:] == ["initial", "design optimised", f"{edit['parameter']} +0.001/step", "motion optimised"]
+    # A column per run, named by its folder, after the starting point.
+    assert table["headers"][1:] == ["initial", "force: design optimised", f"edit: {edit['parameter']} +1 mm/step", "motion: motion optimised"]
     rows = dict(table["rows"])
     for name in force["initial"]["design"]:
-        for cell, point in zip(rows[name], points):
-            _check_cell(cell, point["design"][name], ".4f")
-    for cell, point in zip(rows["peak actuator force (N, or N m for servos)"], points):
-        _check_cell(cell, point["peak_actuator_force"], ".4g")
+        for cell, point in zip(rows[f"{name} (mm)"], points, strict=True):
+            _check_cell(cell, point["design"][name], ".1f", 1000.0)
+    units = _units(root / "force")
+    peak_label = {frozenset({"N"}): "peak actuator force (N)", frozenset({"N m"}): "peak servo torque (N m)"}.get(frozenset(units.values()), "peak actuator force (N) or servo torque (N m)")
+    for cell, point in zip(rows[peak_label], points, strict=True):
+        _check_effort(cell, point["peak_actuator_force"], units[point["peak_actuator"]])
     for cell, point in zip(rows["constraint error E"], points):
         _check_cell(cell, point["constraint_error"], ".1e")
     for cell, point in zip(rows["total mass (kg)"], points):
@@ -177,7 +196,7 @@ def test_comparison_table_equals_result_json(runs):
     assert [c[1] for c in rows["critical actuator"]] == [f"{p['peak_actuator']} @ {t}frame {p['peak_frame']}" for p, t in zip(points, tasks)]
     for task in points[0].get("peak_per_task", {}):
         for cell, point in zip(rows[f"peak, task {task}"], points):
-            _check_cell(cell, point["peak_per_task"][task], ".4g")
+            _check_effort(cell, point["peak_per_task"][task], next(iter(set(units.values()))))
     assert [c[1] for c in rows["iterations"]] == ["", str(force["iterations"]), str(edit["iterations"]), str(motion["iterations"])]
     assert force["iterations"] == 8 and motion["iterations"] == 5
 
@@ -192,22 +211,43 @@ def test_design_and_peak_tables_equal_result_json_and_spec(runs):
     for name, cells in rows.items():
         expected = [bounds[name]["lower"], bounds[name]["upper"], before["design"][name], after["design"][name], after["design"][name] - before["design"][name]]
         for cell, value in zip(cells, expected, strict=True):
-            _check_cell(cell, value, ".4f")
+            _check_cell(cell, value, ".1f", 1000.0)
     starts = dict(task_views(_json(root / "force" / "result.json")))
     for prefix, view in task_views(_json(root / "edit" / "result.json")):
         before, after = starts[prefix]["initial"], view["final"]
         peaks = dict(tables["peaks_" + prefix.rstrip("_") if prefix else "peaks"]["rows"])
-        assert list(peaks) == list(before["peak_per_actuator"])
-        for name, cells in peaks.items():
-            for cell, value in zip(cells, [before["peak_per_actuator"][name], after["peak_per_actuator"][name]], strict=True):
-                _check_cell(cell, value, ".1f")
+        units = _units(root / "edit")
+        assert list(peaks) == [f"{name} ({units[name]})" for name in before["peak_per_actuator"]]
+        for name in before["peak_per_actuator"]:
+            for cell, value in zip(peaks[f"{name} ({units[name]})"], [before["peak_per_actuator"][name], after["peak_per_actuator"][name]], strict=True):
+                _check_effort(cell, value, units[name])
 
 
-def test_report_contains_the_spec(runs):
+def _without_nulls(data):
+    if isinstance(data, dict):
+        return {k: _without_nulls(v) for k, v in data.items() if v is not None}
+    return [_without_nulls(v) for v in data] if isinstance(data, list) else data
+
+
+def test_report_ends_with_the_spec_collapsed_without_nulls_and_absolute_paths(runs):
     root, report = runs
-    spec_text = (root / "edit" / "spec.yaml").read_text()
-    block = re.search(r"<pre>(.*?)</pre>", report.read_text(), re.DOTALL).group(1)
-    assert yaml.safe_load(html.unescape(block)) == yaml.safe_load(spec_text)
+    text = report.read_text()
+    match = re.search(r'<details id="spec"><summary>(.*?)</summary><pre>(.*?)</pre></details>', text, re.DOTALL)
+    assert match and text.index('<details id="spec">') > text.index('<figure id="constraint_error">')  # at the end
+    block = html.unescape(match.group(2))
+    assert "null" not in block and str(root) not in block and str(root) not in text
+    shown = yaml.safe_load(block)
+    assert shown == _without_nulls(yaml.safe_load((root / "edit" / "spec.yaml").read_text()))  # no plan file here: nothing else changes
+    # Saved beside the report, the block is the same spec as the run's.
+    (root / "edit" / "shown.yaml").write_text(block)
+    assert comorph.load_spec(root / "edit" / "shown.yaml").model_dump(exclude={"directory"}) == comorph.load_spec(root / "edit" / "spec.yaml").model_dump(exclude={"directory"})
+
+
+def test_the_spec_shown_gives_paths_relative_to_the_report(tmp_path):
+    from comorph.view.report import readable_spec
+
+    data = {"task": {"plan_file": str(tmp_path / "plans" / "walk.csv"), "gait": None}, "name": "x"}
+    assert readable_spec(data, tmp_path / "runs" / "r") == {"task": {"plan_file": "../../plans/walk.csv"}, "name": "x"}
 
 
 def test_evolution_concatenates_the_from_run_chain(runs):
@@ -258,7 +298,7 @@ def test_cli_report_and_its_one_line_errors(tmp_path_factory, tmp_path):
     done = subprocess.run([sys.executable, "-m", "comorph", "report", root / "force", "--compare", root / "motion", "--out", out, "--frame", "0"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert out.stat().st_size > 50_000 and (tmp_path / FIGURES_FOLDER / "design_picture.png").is_file()
-    assert [h for h in _tables(out)["comparison"]["headers"]] == ["", "initial", "design optimised", "motion optimised"]
+    assert [h for h in _tables(out)["comparison"]["headers"]] == ["", "initial", "force: design optimised", "motion: motion optimised"]
     for args in (["report", tmp_path / "nothing"], ["report", root / "force", "--frame", "99"]):
         failed = subprocess.run([sys.executable, "-m", "comorph", *map(str, args)], capture_output=True, text=True)
         assert failed.returncode == 2 and failed.stderr.startswith("error:") and len(failed.stderr.strip().splitlines()) == 1, failed.stderr

@@ -179,12 +179,34 @@ def test_the_designs_stand_side_by_side_without_overlapping(example):
     assert abs(side @ scene.up) < TOLERANCE
     swept = [np.concatenate([f.points() for f in m.frames]) + o for m, o in zip(scene.motions, scene.offsets)]
     assert (swept[0] @ side).max() < (swept[1] @ side).min()
-    if problem.robot.floating:  # sideways to its travel: the horizontal axis its motion spans least
+    if problem.robot.floating:  # one after the other along its travel: the horizontal axis its motion spans most
         assert np.allclose(np.abs(side), [0, 1, 0], atol=TOLERANCE) or np.allclose(np.abs(side), [1, 0, 0], atol=TOLERANCE)
         other = np.array([1.0, 1.0, 0.0]) - np.abs(side)
-        assert np.ptp(swept[0] @ side) <= np.ptp(swept[0] @ other)
+        assert np.ptp(swept[0] @ side) >= np.ptp(swept[0] @ other)
     else:  # in the plane of an x-z arm, so both are seen face on
         assert np.allclose(side, [1, 0, 0], atol=TOLERANCE)
+    # The camera looks across the row (from the side of a legged robot, face on at an arm), from a
+    # little above, at the middle of everything drawn.
+    view = scene.camera_position - scene.camera_look_at
+    assert abs(view @ side) < 1e-9 * np.linalg.norm(view)
+    assert 0.0 < view @ scene.up < 0.5 * np.linalg.norm(view)
+
+
+def test_one_colour_scale_for_every_design_shown():
+    """A design with half the forces of the other is drawn half as dark, not dark red at its own peak."""
+    problem = comorph.problem_from_spec(comorph.load_spec(MANIPULATOR))
+    x = problem.initial_guess()
+    doubled = x.copy()
+    doubled[problem.layout.tau_index.ravel()] *= 2.0
+    scene = build_scene(problem, {"initial": doubled, "optimised": x})
+    peak = np.abs(problem.layout.tau(doubled)).max()
+    assert [m.load_scale for m in scene.motions] == [peak, peak]
+    tau = np.abs(problem.layout.tau(x))
+    for motion, factor in zip(scene.motions, (2.0, 1.0)):
+        for i, frame in enumerate(motion.frames):
+            loads = {r.name.split(":", 1)[1]: r.load for r in frame.of_kind("actuator")}
+            assert [loads[name] for name in problem.robot.actuator_names] == pytest.approx(factor * tau[i] / peak, abs=1e-12)
+    assert max(r.load for f in scene.motions[1].frames for r in f.of_kind("actuator")) == pytest.approx(0.5, abs=1e-12)
 
 
 @pytest.mark.parametrize("spec_path", [FOURBAR_ARM, MIXED_ARM], ids=["fourbar_arm", "mixed_arm"])

@@ -16,9 +16,10 @@ from comorph.cli.verify import print_verification
 from comorph.errors import ComorphError
 from comorph.examples import bundled_spec
 from comorph.record.run_directory import check_run_directory
+from comorph.record.table import effort_label
 from comorph.run import Run
 from comorph.solve.nlp import NLPResult, OptimizeSolver, nlp_options_for
-from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions, OptimizeResult, StopReason
+from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions, OptimizeResult, StopReason, effort_text
 
 
 def chosen_mode(mode: EditMode | None, parameter: str | None, delta: float | None) -> EditMode:
@@ -126,7 +127,7 @@ def register(app: typer.Typer) -> None:
             peak0 = problem.peak(x0)
             unit = {a.name: a.unit for a in problem.robot.actuators}  # N or N m, by the critical actuator
             resumed = f", resumed after iteration {run.record['iterations']}" if resume is not None else ""
-            console.print(f"[bold]{run.spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0.force:.4g} {problem.robot.actuators[peak0.actuator].unit}{resumed}")
+            console.print(f"[bold]{run.spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {effort_text(peak0.force, problem.robot.actuators[peak0.actuator].unit)}{resumed}")
             with stop_requests() as stop:
                 if resume is None and solver is OptimizeSolver.IPOPT:
                     result = run.optimize_nlp(nlp_options_for(mode), directory=out, overwrite=overwrite)
@@ -136,7 +137,7 @@ def register(app: typer.Typer) -> None:
                         bar = progress.add_task("starting", total=iterations, completed=run.record["iterations"] if resume is not None else 0)
 
                         def on_iteration(record, x) -> None:
-                            text = f"peak {record.peak_actuator_force:8.4g} {unit[record.peak_actuator]}  E {record.constraint_error:.1e}"
+                            text = f"peak {effort_text(record.peak_actuator_force, unit[record.peak_actuator]):>10}  E {record.constraint_error:.1e}"
                             progress.update(bar, completed=record.iteration, description=text)
                             stop.check()
 
@@ -152,16 +153,19 @@ def register(app: typer.Typer) -> None:
         change = 100.0 * (final.force - peak0.force) / peak0.force
         console.print(stop_text(result, iterations), highlight=False, soft_wrap=True)
         units = problem.robot.actuators[peak0.actuator].unit, problem.robot.actuators[final.actuator].unit
-        console.print(f"peak actuator force {peak0.force:.4g} {units[0]} -> {final.force:.4g} {units[1]} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}")
+        console.print(f"{effort_label(set(units))} {effort_text(peak0.force, units[0])} -> {effort_text(final.force, units[1])} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}", highlight=False)
         if run.spec.multi_task:
             before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
-            console.print("per task: " + ", ".join(f"{name} {before[name]:.3g} -> {after[name]:.3g}" for name in before))
-        console.print(f"run record: {out}/result.json, history.jsonl, design.yaml")
+            unit = problem.robot.actuators[final.actuator].unit
+            console.print("per task: " + ", ".join(f"{name} {effort_text(before[name], unit)} -> {effort_text(after[name], unit)}" for name in before), highlight=False)
+        console.print(f"run record: {out}/result.json, history.jsonl, design.yaml", highlight=False, soft_wrap=True)
         try:
             if verify:  # before the report, which shows the verification first
                 print_verification(run.verify())
                 console.print(f"verification: {out}/verification.json", highlight=False)
             if report:
-                console.print(f"report: {run.report()}")
+                console.print(f"report: {run.report()}", highlight=False, soft_wrap=True)
         except ComorphError as error:
             fail(f"{error} (the run record in {out} is complete)")
+        look = f"open {out / 'report.html'} in a browser, or" if report else f"comorph report {out} writes the report;"
+        console.print(f"look at it: {look} comorph view {out} for both designs in 3-D", highlight=False, soft_wrap=True)

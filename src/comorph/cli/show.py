@@ -1,4 +1,5 @@
-"""`comorph show RUN...`: the comparison table of one or more runs."""
+"""`comorph show RUN...`: the comparison table of one or more runs, a column per run named by its
+directory (a starting point per robot)."""
 
 from __future__ import annotations
 
@@ -8,16 +9,15 @@ import typer
 
 from comorph.cli.common import console, fail
 from comorph.errors import ComorphError
-from comorph.record.run_record import load_run
-from comorph.record.table import comparison_table
+from comorph.record.table import compared_runs, comparison_table
 
 
 def register(app: typer.Typer) -> None:
     @app.command("show")
     def show_command(runs: list[Path] = typer.Argument(..., metavar="RUN...", help="Run directories to compare.")) -> None:
-        """Print the paper's Table-2 style comparison of one or more runs."""
+        """Compare runs: design (mm) and peak force of each, a column per run named by its directory."""
         try:
-            records = [load_run(run) for run in runs]
+            records = compared_runs(runs)
         except ComorphError as error:
             fail(str(error))
         console.print(comparison_table(records))

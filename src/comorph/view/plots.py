@@ -17,8 +17,8 @@ from matplotlib.figure import Figure
 
 from comorph.model.robot import Robot
 from comorph.record.run_record import load_history, load_run
-from comorph.record.table import comparison_columns, run_label
-from comorph.solve.options import OptimizeOptions
+from comorph.record.table import MM_PER_M, ComparedRun, comparison_columns, effort_label, run_label
+from comorph.solve.options import OptimizeOptions, effort_number, effort_text
 from comorph.spec import LinearActuatorSpec, Spec
 
 # The paper's colours: initial red, motion optimised green, design optimised blue.
@@ -83,25 +83,31 @@ def force_profile(point: dict, frame_times) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(frame_times), np.asarray(point["tau"])
 
 
-def critical_actuator_figure(runs: list[dict], spec: Spec, critical: str) -> Figure:
-    """Figure 6/10: the profile of the critical actuator at the first run's starting point and at
-    each run's final point (as the columns of the Table-2 comparison)."""
+def critical_actuator_figure(runs: list[ComparedRun | dict], spec: Spec, critical: str) -> Figure:
+    """Figure 6/10: the profile of the critical actuator at each starting point and at each run's
+    final point (the columns of the comparison). Each legend entry gives that actuator's own peak
+    and, when another actuator is the design's critical one there, the design's peak too."""
     quantity, unit = effort_unit(spec, critical)
     figure = Figure(figsize=(6.4, 4.0), layout="constrained")
     axes = figure.add_subplot()
-    for k, column in enumerate(comparison_columns(runs)):
-        run = runs[0] if column.run is None else column.run
-        if critical not in run["actuators"]:
+    columns = comparison_columns(runs)
+    robot = columns[0].source["spec_name"]
+    for k, column in enumerate(columns):
+        run = column.source
+        if critical not in run["actuators"] or run["spec_name"] != robot:
             continue  # a compared run of another robot
         times, tau = force_profile(column.point, run["times"])
         tau = tau[:, run["actuators"].index(critical)]
-        peak = np.abs(tau).max()
-        axes.plot(times, tau, marker="o" if len(times) == len(run["times"]) else None, color=_point_colour(column.label, k), label=f"{column.label} (peak {peak:.1f} {unit})")
+        own = f"{critical} {effort_text(float(np.abs(tau).max()), unit)}"
+        design_peak, by = float(column.point["peak_actuator_force"]), column.point["peak_actuator"]
+        peak_unit = column.units.get(by, unit)
+        label = f"{column.header}: peak {own}" if by == critical else f"{column.header}: {own}; the design's peak {effort_text(design_peak, peak_unit)} ({by})"
+        axes.plot(times, tau, marker="o" if len(times) == len(run["times"]) else None, color=_point_colour(column.label, k), label=label)
     axes.axhline(0.0, color="0.6", linewidth=0.8)
     axes.set_xlabel("time (s)")
     axes.set_ylabel(f"{critical} {quantity} ({unit})")
-    axes.set_title(f"{runs[0]['spec_name']}: critical actuator {critical}")
-    axes.legend(fontsize=8)
+    axes.set_title(f"{robot}: critical actuator {critical}")
+    figure.legend(fontsize=8, loc="outside lower center")  # below the axes: it never hides a curve
     return figure
 
 
@@ -129,7 +135,7 @@ def actuator_profiles_figure(spec: Spec, times: list[float], actuators: list[str
             axes.plot(point_times, tau, marker="." if len(point_times) == len(times) else None, color=colour, label=label)
             axes.plot(point_times[frame], tau[frame], marker="*", markersize=12, color=colour, linestyle="none")
             right_half = frame > (len(point_times) - 1) / 2
-            axes.annotate(f"{abs(tau[frame]):.4g}", (point_times[frame], tau[frame]), textcoords="offset points", xytext=(-8 if right_half else 8, 6 if label == "optimised" else -12),
+            axes.annotate(effort_number(abs(float(tau[frame])), unit), (point_times[frame], tau[frame]), textcoords="offset points", xytext=(-8 if right_half else 8, 6 if label == "optimised" else -12),
                           ha="right" if right_half else "left", color=colour, fontsize=8)
         axes.axhline(0.0, color="0.6", linewidth=0.8)
         axes.set_title(name, fontsize=10)
@@ -207,18 +213,18 @@ def evolution_figure(chain: list[RunStretch], robot: Robot) -> Figure:
     """Figure 7: design parameters (lengths, then the others) and the peak force over iterations."""
     evolution = chain_evolution(chain)
     kinds = {p.name: p.kind for p in robot.parameters}
-    groups = [("link lengths (m)", [n for n in evolution.design if kinds.get(n) == "length"]), ("other parameters (m)", [n for n in evolution.design if kinds.get(n) != "length"])]
+    groups = [("link lengths (mm)", [n for n in evolution.design if kinds.get(n) == "length"]), ("other parameters (mm)", [n for n in evolution.design if kinds.get(n) != "length"])]
     groups = [(title, names) for title, names in groups if names]
     figure = Figure(figsize=(8.0, 2.6 * (len(groups) + 1)), layout="constrained")
     axes_list = figure.subplots(len(groups) + 1, 1, sharex=True, squeeze=False)[:, 0]
     for axes, (title, names) in zip(axes_list, groups):
         for name in names:
-            axes.plot(evolution.iterations, evolution.design[name], label=name)
+            axes.plot(evolution.iterations, MM_PER_M * evolution.design[name], label=name)
         axes.set_ylabel(title)
         axes.legend(fontsize=7, ncol=2, loc="center left", bbox_to_anchor=(1.0, 0.5))
     force = axes_list[-1]
     force.plot(evolution.iterations, evolution.peak_actuator_force, color="black")
-    force.set_ylabel("peak actuator force (N, N m)")
+    force.set_ylabel(effort_label({a.unit for a in robot.actuators}).replace(" (N) or servo torque (N m)", " (N, N m)"))
     force.set_xlabel("iteration")
     for k, axes in enumerate(axes_list):
         _mark_stretches(axes, evolution, labelled=k == 0)

@@ -3,26 +3,31 @@ no link to anything outside it) that opens offline.
 
 It holds, first, the run's verification when it has one (verification.json: predicted, dense and
 replayed peaks, the worst limit violation between frames, whether each point holds), then the
-Table-2 comparison (the rows `comorph show` prints), the critical actuator's profile,
-the design before and after (a table and a picture), every actuator's profile and stroke, the
-design, peak force and constraint error over the iterations of the run and the runs it continued,
-and the spec. Every figure is also written as PNG and SVG into a `figures/` folder beside it.
+comparison of the designs (the rows `comorph show` prints, a column per run), the critical
+actuator's profile, the design before and after (a table and a picture), every actuator's profile
+and stroke, the design, peak force and constraint error over the iterations of the run and the runs
+it continued, and, collapsed at the end, the spec (without its empty fields, paths relative to the
+report). Lengths are shown in mm, a linear actuator's force in N, a servo's torque in N m to three
+significant digits; every cell keeps its exact SI value in `data-value`. Every figure is also
+written as PNG and SVG into a `figures/` folder beside it.
 """
 
 from __future__ import annotations
 
 import base64
 import html
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
 from matplotlib.figure import Figure
 
 from comorph.errors import ComorphError
 from comorph.model.robot import Robot, build_robot
 from comorph.plan.from_spec import plan_from_spec
 from comorph.record.run_record import load_run
-from comorph.record.table import ComparisonRow, comparison_rows, run_label
+from comorph.record.table import MM_PER_M, ComparedRun, ComparisonRow, actuator_units, comparison_rows, comparison_title, effort_label, run_label, unique_names
 from comorph.spec import Spec, load_spec
 from comorph.verify.verification import describe_violation, load_verification, replay_outcome
 from comorph.version import __version__
@@ -72,6 +77,17 @@ class ReportInputs:
     runs: list[dict]  # their result.json, in the same order
     spec: Spec  # the spec of the run reported on
     robot: Robot
+    units: list[dict[str, str]]  # per run in run_dirs: its actuators' units (N or N m)
+
+    @property
+    def compared(self) -> list[ComparedRun]:
+        """The runs of the comparison, each named by its directory."""
+        return [ComparedRun(name, run, units) for name, run, units in zip(unique_names(self.run_dirs), self.runs, self.units)]
+
+    @property
+    def effort_units(self) -> dict[str, str]:
+        """The reported robot's actuators' units."""
+        return actuator_units(self.spec)
 
     @property
     def main(self) -> dict:
@@ -95,23 +111,25 @@ def load_report_inputs(run_dir: str | Path, compare: list[str | Path] = ()) -> R
             run_dirs.append(Path(directory).resolve())
     runs = [s.result for s in chain] + [load_run(d) for d in run_dirs[len(chain):]]
     spec = load_spec(chain[-1].directory / "spec.yaml")
-    return ReportInputs(chain, run_dirs, runs, spec, build_robot(spec))
+    units = [actuator_units(load_spec(d / "spec.yaml")) if (d / "spec.yaml").is_file() else {} for d in run_dirs]
+    return ReportInputs(chain, run_dirs, runs, spec, build_robot(spec), units)
 
 
 def design_rows(inputs: ReportInputs) -> list[ComparisonRow]:
-    """Per design parameter: bounds, value before and after, and the change (m)."""
+    """Per design parameter: bounds, value before and after, and the change (values in m, shown in mm)."""
     rows = []
     for name, before in inputs.before["design"].items():
         after = inputs.after["design"][name]
         bounds = inputs.spec.parameters[name]
-        rows.append(ComparisonRow(name, [float(bounds.lower), float(bounds.upper), float(before), float(after), float(after - before)], ".4f"))
+        rows.append(ComparisonRow(name, [float(bounds.lower), float(bounds.upper), float(before), float(after), float(after - before)], ".1f", MM_PER_M))
     return rows
 
 
 def peak_rows(inputs: ReportInputs) -> list[ComparisonRow]:
-    """Per actuator: its peak |force| or |torque| before and after."""
+    """Per actuator: its peak |force| (N) or |torque| (N m) before and after, with the digits that fit it."""
     before, after = inputs.before["peak_per_actuator"], inputs.after["peak_per_actuator"]
-    return [ComparisonRow(name, [float(before[name]), float(after[name])], ".1f") for name in inputs.main["actuators"]]
+    units = inputs.effort_units
+    return [ComparisonRow(f"{name} ({units[name]})", [float(before[name]), float(after[name])], units=[units[name]] * 2) for name in inputs.main["actuators"]]
 
 
 def task_view(inputs: ReportInputs, task: str) -> ReportInputs:
@@ -125,7 +143,7 @@ def task_view(inputs: ReportInputs, task: str) -> ReportInputs:
 
     chain = [RunStretch(s.directory, one_task(s.result), s.history) for s in inputs.chain]
     runs = [one_task(r) for r in inputs.runs]
-    return ReportInputs(chain, inputs.run_dirs, runs, inputs.spec.single_task(task), inputs.robot)
+    return ReportInputs(chain, inputs.run_dirs, runs, inputs.spec.single_task(task), inputs.robot, inputs.units)
 
 
 def task_names(inputs: ReportInputs) -> list[str | None]:
@@ -143,7 +161,7 @@ def motion_figures(inputs: ReportInputs, frame: int | None = None, prefix: str =
     targets = plan_from_spec(spec).targets
     shown = after["peak_frame"] if frame is None else frame
     figures = [
-        ("critical_actuator", f"The profile of {critical}, the critical actuator at the end, for every design of the comparison (paper Figures 6 and 10).", critical_actuator_figure(inputs.runs, spec, critical)),
+        ("critical_actuator", f"The profile of {critical}, the critical actuator at the end, for every design of the comparison (paper Figures 6 and 10).", critical_actuator_figure(inputs.compared, spec, critical)),
         ("design_picture", f"The design before and after, at frame {shown}.", design_picture(inputs.robot, targets, main["times"], before, after, frame)),
         ("actuator_profiles", "Every actuator's force or torque over the motion, before and after; the peak of each is starred.", actuator_profiles_figure(spec, main["times"], main["actuators"], before, after)),
     ]
@@ -178,6 +196,7 @@ figure { margin: 1.5em 0; }
 figure img { max-width: 100%; }
 figcaption { color: #555; font-size: 0.9em; }
 pre { background: #f7f7f7; padding: 1em; overflow-x: auto; font-size: 0.85em; }
+details summary { cursor: pointer; color: #555; }
 """
 
 
@@ -190,11 +209,13 @@ def _motion_html(inputs: ReportInputs, task: str | None, by_name: dict[str, Repo
     """One task's motion: the critical actuator, the picture, the peaks and the profiles."""
     view, prefix, title = (inputs, "", "Motion") if task is None else (task_view(inputs, task), f"{task}_", f"Task {task}")
     table_id = "peaks" if task is None else f"peaks_{task}"
+    units = set(inputs.effort_units.values())
+    quantity = "force" if units == {"N"} else "torque" if units == {"N m"} else "force or torque"
     parts = [
         f"<h2>{html.escape(title)}</h2>",
         _figure_html(by_name[f"{prefix}critical_actuator"]),
         _figure_html(by_name[f"{prefix}design_picture"]),
-        _table(table_id, ["actuator", "peak before", "peak after"], peak_rows(view)),
+        _table(table_id, ["actuator", f"peak {quantity} before", f"peak {quantity} after"], peak_rows(view)),
         *[_figure_html(by_name[prefix + n]) for n in ("actuator_profiles", "actuator_strokes") if prefix + n in by_name],
     ]
     return "\n".join(parts)
@@ -236,15 +257,45 @@ def verification_html(record: dict | None) -> str:
     ])
 
 
-def report_html(inputs: ReportInputs, figures: list[ReportFigure], verification: dict | None = None) -> str:
+def shown_path(path: str | Path, base: Path) -> str:
+    """A path as the report shows it: relative to the report's folder (absolute only across drives)."""
+    try:
+        return os.path.relpath(Path(path).resolve(), base.resolve())
+    except ValueError:  # another drive (Windows)
+        return str(path)
+
+
+def readable_spec(data, base: Path):
+    """The spec as a reader wants it: no empty (null) fields, file paths relative to the report."""
+    if isinstance(data, dict):
+        return {key: readable_spec(value, base) for key, value in data.items() if value is not None}
+    if isinstance(data, list):
+        return [readable_spec(value, base) for value in data]
+    if isinstance(data, str) and os.path.isabs(data):
+        return shown_path(data, base)
+    return data
+
+
+def spec_html(run_dir: Path, base: Path) -> str:
+    """The run's spec, collapsed (it is long), without its empty fields and with relative paths."""
+    data = readable_spec(yaml.safe_load((run_dir / "spec.yaml").read_text(encoding="utf-8")), base)
+    text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    return (f'<details id="spec"><summary>The spec of this run ({html.escape(shown_path(run_dir / "spec.yaml", base))}, with every default filled in'
+            f" and empty fields left out; click to show)</summary><pre>{html.escape(text)}</pre></details>")
+
+
+def report_html(inputs: ReportInputs, figures: list[ReportFigure], verification: dict | None = None, base: Path | None = None) -> str:
+    """The report's HTML; `base` is the folder it is written to (paths are shown relative to it)."""
     main, chain = inputs.main, inputs.chain
+    base = base if base is not None else chain[-1].directory
     by_name = {f.name: f for f in figures}
-    columns, design, summary = comparison_rows(inputs.runs)
+    columns, design, summary = comparison_rows(inputs.compared)
     run_rows = "".join(
-        f"<tr><th>{html.escape(str(d))}</th><td>{html.escape(run_label(r))}</td><td>{html.escape(str(r['status']))}</td>"
+        f"<tr><th>{html.escape(shown_path(d, base))}</th><td>{html.escape(run_label(r))}</td><td>{html.escape(str(r['status']))}</td>"
         f"<td>{r['iterations']}</td><td>{html.escape(str(r['stop_reason']))}</td><td>{html.escape(r.get('message') or '')}</td></tr>"
         for d, r in zip(inputs.run_dirs, inputs.runs)
     )
+    efforts = effort_label({u for units in inputs.units for u in units.values()}).removeprefix("peak ")
     missing = chain[0].result.get("from_run")
     chain_note = f"<p>The first run shown continued {html.escape(missing)}, whose record is no longer there (moved, deleted or overwritten); its iterations are not shown.</p>" if missing else ""
     sections = [
@@ -252,19 +303,19 @@ def report_html(inputs: ReportInputs, figures: list[ReportFigure], verification:
         verification_html(verification),
         "<p>The run reported on, the runs it continued, and the runs compared with it:</p>",
         f'<table id="runs"><thead><tr><th>run</th><th>mode</th><th>status</th><th>iterations</th><th>stop reason</th><th>message</th></tr></thead><tbody>{run_rows}</tbody></table>',
-        "<h2>Comparison (paper Table 2)</h2>",
-        "<p>Design parameters in m; peak actuator force in N (N m for servos).</p>",
-        _table("comparison", [""] + [c.label for c in columns], design + summary),
+        f"<h2>{html.escape(comparison_title(inputs.compared))}</h2>",
+        f"<p>A column per design: the starting point, then the end of each run, named by its folder. Design parameters in mm; {html.escape(efforts)}.</p>",
+        _table("comparison", [""] + [c.header for c in columns], design + summary),
         "<h2>Design before and after</h2>",
-        f"<p>Before: the start of {html.escape(str(chain[0].directory))}; after: the end of {html.escape(str(chain[-1].directory))}. Values in m.</p>",
-        _table("design", ["parameter", "lower", "upper", "before", "after", "change"], design_rows(inputs)),
+        f"<p>Before: the start of {html.escape(shown_path(chain[0].directory, base))}; after: the end of {html.escape(shown_path(chain[-1].directory, base))}. Values in mm.</p>",
+        _table("design", ["parameter", "lower (mm)", "upper (mm)", "before (mm)", "after (mm)", "change (mm)"], design_rows(inputs)),
         *[_motion_html(inputs, task, by_name) for task in task_names(inputs)],
         "<h2>Iterations</h2>",
         chain_note,
         _figure_html(by_name["evolution"]),
         _figure_html(by_name["constraint_error"]),
         "<h2>Spec</h2>",
-        f"<pre>{html.escape((chain[-1].directory / 'spec.yaml').read_text())}</pre>",
+        spec_html(chain[-1].directory, base),
         f"<footer><p>Written by comorph {html.escape(__version__)}.</p></footer>",
     ]
     body = "\n".join(s for s in sections if s)
@@ -279,7 +330,7 @@ def write_report(run_dir: str | Path, compare: list[str | Path] = (), out: str |
     out.parent.mkdir(parents=True, exist_ok=True)
     figures_dir = out.parent / FIGURES_FOLDER
     figures = [ReportFigure(name, caption, save_figure(figure, figures_dir / name)["png"]) for name, caption, figure in report_figures(inputs, frame)]
-    out.write_text(report_html(inputs, figures, load_verification(inputs.chain[-1].directory)))
+    out.write_text(report_html(inputs, figures, load_verification(inputs.chain[-1].directory), out.parent), encoding="utf-8")
     return out
 
 

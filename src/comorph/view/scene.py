@@ -23,6 +23,7 @@ from comorph.export.visuals import PlacedMesh, placed_meshes
 from comorph.model.robot import Robot
 from comorph.problem.problem import CoDesignProblem
 from comorph.record.run_points import load_run_points
+from comorph.solve.options import effort_text
 from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec
 
 # Box corners in units of its size, centred: the eight sign combinations.
@@ -55,7 +56,7 @@ class Rod:
     start: np.ndarray  # (3,) world
     end: np.ndarray
     radius: float
-    load: float | None = None  # actuators and servos: |force| over the motion's peak, in [0, 1]
+    load: float | None = None  # actuators and servos: |force| over the scene's load scale (the largest peak shown), in [0, 1]
 
     @property
     def length(self) -> float:
@@ -257,21 +258,24 @@ class MotionScene:
     peak_actuator: str
     peak_frame: int
     units: dict[str, str]  # actuator -> "N" (linear) or "N m" (servos)
+    load_scale: float  # the force drawn darkest: the largest peak of all motions of the scene
 
     def peak_text(self, frame: int | None = None) -> str:
         value, name = (self.peak, self.peak_actuator) if frame is None else self.frame_peaks[frame]
-        return f"{value:.4g} {self.units[name]} ({name})"
+        return f"{effort_text(value, self.units[name])} ({name})"
 
 
-def motion_scene(problem: CoDesignProblem, x: np.ndarray, label: str, force_scale: float) -> MotionScene:
-    """The scene of point x of the problem; contact arrows are force_scale m per N."""
+def motion_scene(problem: CoDesignProblem, x: np.ndarray, label: str, force_scale: float, load_scale: float | None = None) -> MotionScene:
+    """The scene of point x of the problem; contact arrows are force_scale m per N, actuators are
+    coloured by |force| / load_scale (default: this motion's own peak)."""
     robot, layout, plan = problem.robot, problem.layout, problem.plan
     # Forces at the frame nodes for the frames drawn; the peak over every node (collocation points too).
     frame_nodes = problem.transcription.node_of_frame
     design, q, all_tau = layout.design(x), layout.q(x), np.abs(layout.tau(x))
     tau = all_tau[frame_nodes]
     peak = float(all_tau.max(initial=0.0))
-    loads = tau / peak if peak > 0 else np.zeros_like(tau)
+    load_scale = peak if load_scale is None else float(load_scale)
+    loads = tau / load_scale if load_scale > 0 else np.zeros_like(tau)
     forces, stance = layout.contact_forces(x)[frame_nodes], layout.stance[frame_nodes]
     feet = [robot.end_effector_names.index(name) for name in plan.contact_names]
     frames = []
@@ -288,7 +292,7 @@ def motion_scene(problem: CoDesignProblem, x: np.ndarray, label: str, force_scal
     units = {a.name: a.unit for a in robot.actuators}
     frame_peaks = [(float(tau[i].max()), robot.actuator_names[int(tau[i].argmax())]) for i in range(plan.frames)]
     peak_node, peak_k = np.unravel_index(np.argmax(all_tau), all_tau.shape)
-    return MotionScene(label, plan.times, frames, targets, names, frame_peaks, peak, robot.actuator_names[peak_k], problem.nearest_frame(int(peak_node)), units)
+    return MotionScene(label, plan.times, frames, targets, names, frame_peaks, peak, robot.actuator_names[peak_k], problem.nearest_frame(int(peak_node)), units, load_scale)
 
 
 @dataclass(frozen=True)
@@ -325,8 +329,8 @@ def side_direction(robot: Robot, swept: np.ndarray, first_pose: Primitives) -> n
     """The direction to place the designs side by side.
 
     A fixed-base arm is placed along its own plane (normal to its dominant joint axis), so both
-    are seen face on; a legged robot sideways to its travel (the horizontal direction in which
-    its motion spans least)."""
+    are seen face on; a legged robot one after the other along its travel (the horizontal
+    direction in which its motion spans most), so both are seen from the side, legs in profile."""
     up = _up(robot)
     if not robot.floating:
         links = first_pose.of_kind("link")  # in spec order
@@ -338,7 +342,7 @@ def side_direction(robot: Robot, swept: np.ndarray, first_pose: Primitives) -> n
             return side * np.sign(side[np.argmax(np.abs(side))])
     horizontal = _horizontal_basis(up)
     spans = np.ptp(swept @ horizontal.T, axis=0)
-    return horizontal[int(np.argmin(spans))]
+    return horizontal[int(np.argmax(spans))]
 
 
 def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: str | None = None) -> Scene:
@@ -350,7 +354,9 @@ def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: s
     size = float(np.linalg.norm(np.ptp(first_pose.points(), axis=0)))
     # The largest contact force is drawn 40 % as long as the robot is big.
     force_scale = 0.4 * size / max_force if max_force > 0 else 0.0
-    motions = [motion_scene(problem, x, label, force_scale) for label, x in points.items()]
+    # One colour scale for every design shown: a 104 N peak is paler than a 724 N one.
+    load_scale = max(problem.peak_actuator_force(x) for x in points.values())
+    motions = [motion_scene(problem, x, label, force_scale, load_scale) for label, x in points.items()]
     swept = [np.concatenate([f.points() for f in m.frames] + [m.targets.reshape(-1, 3)]) for m in motions]
     side = side_direction(robot, swept[0], first_pose)
     spans = [(s @ side).min() for s in swept], [(s @ side).max() for s in swept]
@@ -365,9 +371,10 @@ def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: s
     look_at = (low + high) / 2
     up = _up(robot)
     forward = np.cross(up, side)  # horizontal, across the row of designs
-    distance = 0.9 * float(np.linalg.norm(high - low)) + 1e-3
-    # An arm face on, a legged robot from the front and above so its feet show.
-    direction = -forward + (0.5 if robot.floating else 0.15) * up
+    distance = 0.7 * float(np.linalg.norm(high - low)) + 1e-3
+    # Both seen from across the row: an arm face on, a legged robot from its side and a little
+    # above, so its legs show in profile and its feet on the ground.
+    direction = -forward + (0.3 if robot.floating else 0.15) * up
     camera = look_at + distance * direction / np.linalg.norm(direction)
     return Scene(name or robot.name, motions, offsets, force_scale, Sizes.of(robot).thickness, up, camera, look_at)
 

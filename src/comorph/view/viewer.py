@@ -19,6 +19,7 @@ import viser.transforms as vtf
 from matplotlib import colormaps
 
 from comorph.export.visuals import mesh_triangles
+from comorph.solve.options import effort_text
 from comorph.view.local_origin import HOST, loopback_viser_server  # noqa: F401 (HOST: where the viewer listens, 127.0.0.1)
 from comorph.view.scene import MotionScene, Scene
 
@@ -90,7 +91,9 @@ class _MotionNodes:
         points = np.concatenate([f.points() for f in motion.frames])
         middle = (points.min(axis=0) + points.max(axis=0)) / 2
         top = (points @ up).max() + 2 * thickness
-        scene.add_label(f"{root}/title", f"{motion.label}: peak {motion.peak_text()} at frame {motion.peak_frame}", position=middle + (top - middle @ up) * up, anchor="bottom-center")
+        # Short, on two lines: a label as wide as the robot would run into its neighbour's (the
+        # panel gives the peak's actuator and frame).
+        scene.add_label(f"{root}/title", f"{motion.label}\npeak {effort_text(motion.peak, motion.units[motion.peak_actuator])}", position=middle + (top - middle @ up) * up, anchor="bottom-center")
 
     def show(self, frame: int, arrows_visible: bool) -> None:
         primitives = self.motion.frames[frame]
@@ -186,10 +189,13 @@ class Viewer:
         lines = [f"frame {frame}, t = {scene.motions[0].times[frame]:.3f} s", ""]
         for motion in scene.motions:
             lines.append(f"- **{motion.label}**: {motion.peak_text(frame)} at this frame; peak {motion.peak_text()} at frame {motion.peak_frame}")
+        first = scene.motions[0]
+        darkest = effort_text(first.load_scale, first.units[first.peak_actuator])
+        colours = f"actuators pale (no force) to dark red ({darkest}, the largest peak shown: one scale for every design)"
         if scene.force_scale > 0:
-            lines += ["", f"contact arrows: 10 cm = {0.1 / scene.force_scale:.4g} N; actuators pale (no force) to dark red (the motion's peak)"]
+            lines += ["", f"contact arrows: 10 cm = {0.1 / scene.force_scale:.4g} N; {colours}"]
         else:
-            lines += ["", "actuators pale (no force) to dark red (the motion's peak)"]
+            lines += ["", colours]
         return "\n".join(lines)
 
     def show_frame(self, frame: int) -> None:
