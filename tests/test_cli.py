@@ -1,6 +1,7 @@
 """The command line end to end: optimize writes its run record, show reads it, design.yaml loops back."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -236,3 +237,23 @@ def test_new_writes_a_commented_spec_that_optimize_runs(tmp_path):
     assert code == 2 and "exists" in stderr and "--force" in stderr
     code, _, stderr = comorph_run("new", "../bad name", cwd=tmp_path)
     assert code == 2 and stderr.startswith("error: NAME") and len(stderr.strip().splitlines()) == 1
+
+
+def test_show_gives_each_run_its_own_named_column_and_no_nan(force_run, tmp_path):
+    """Two robots: a start and an end column for each, named by robot and run, blanks for the
+    parameters a robot does not have."""
+    comorph_cli("new", "two_link", cwd=tmp_path)
+    comorph_cli("optimize", "two_link.yaml", "--iterations", 2, "--no-report", "--no-verify", "--out", "arm_run", cwd=tmp_path)
+    from comorph.record.table import compared_runs, comparison_rows
+
+    columns, design, summary = comparison_rows(compared_runs([force_run, tmp_path / "arm_run"]))
+    assert [c.header for c in columns] == ["manipulator_linear: initial", "force: design optimised", "two_link: initial", "arm_run: design optimised"]
+    rows = {row.label: row.cells() for row in design + summary}
+    assert rows["link1_length (mm)"][2:] == ["", ""] and rows["upper_arm_length (mm)"][:2] == ["", ""]
+    assert rows["upper_arm_length (mm)"][2] == "250.0"
+    # A linear actuator's force to 0.1 N, a servo's torque to three significant digits.
+    peaks = rows["peak actuator force (N) or servo torque (N m)"]
+    assert peaks[0] == "724.4" and len(peaks[2].replace(".", "").lstrip("0")) == 3
+    wide = subprocess.run([sys.executable, "-m", "comorph", "show", str(force_run), str(tmp_path / "arm_run")], capture_output=True, text=True, env={**os.environ, "COLUMNS": "200"})
+    text = wide.stdout
+    assert wide.returncode == 0 and "nan" not in text and "arm_run: design" in text and "two_link: initial" in text

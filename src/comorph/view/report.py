@@ -28,6 +28,7 @@ from comorph.model.robot import Robot, build_robot
 from comorph.plan.from_spec import plan_from_spec
 from comorph.record.run_record import load_run
 from comorph.record.table import MM_PER_M, ComparedRun, ComparisonRow, actuator_units, comparison_rows, comparison_title, effort_label, run_label, unique_names
+from comorph.solve.options import effort_text
 from comorph.spec import Spec, load_spec
 from comorph.verify.verification import describe_violation, load_verification, replay_outcome
 from comorph.version import __version__
@@ -232,7 +233,7 @@ def verification_html(record: dict | None) -> str:
         rows += [(f"{label} ({name})", point) for label, point in task["points"].items()]
 
     def peak(value, unit: str) -> str:
-        return _cell(value, "n/a" if value is None else f"{value:.4g} {unit}")
+        return _cell(value, "n/a" if value is None else effort_text(value, unit))
 
     body = []
     for label, point in rows:
@@ -257,12 +258,18 @@ def verification_html(record: dict | None) -> str:
     ])
 
 
-def shown_path(path: str | Path, base: Path) -> str:
-    """A path as the report shows it: relative to the report's folder (absolute only across drives)."""
+def relative_path(path: str | Path, base: Path) -> str:
+    """A path relative to the report's folder (absolute only across drives)."""
     try:
         return os.path.relpath(Path(path).resolve(), base.resolve())
     except ValueError:  # another drive (Windows)
         return str(path)
+
+
+def shown_path(path: str | Path, base: Path) -> str:
+    """A folder as the report names it: relative to the report's own."""
+    relative = relative_path(path, base)
+    return "this report's folder" if relative == "." else relative
 
 
 def readable_spec(data, base: Path):
@@ -272,7 +279,7 @@ def readable_spec(data, base: Path):
     if isinstance(data, list):
         return [readable_spec(value, base) for value in data]
     if isinstance(data, str) and os.path.isabs(data):
-        return shown_path(data, base)
+        return relative_path(data, base)
     return data
 
 
@@ -280,7 +287,7 @@ def spec_html(run_dir: Path, base: Path) -> str:
     """The run's spec, collapsed (it is long), without its empty fields and with relative paths."""
     data = readable_spec(yaml.safe_load((run_dir / "spec.yaml").read_text(encoding="utf-8")), base)
     text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
-    return (f'<details id="spec"><summary>The spec of this run ({html.escape(shown_path(run_dir / "spec.yaml", base))}, with every default filled in'
+    return (f'<details id="spec"><summary>The spec of this run ({html.escape(relative_path(run_dir / "spec.yaml", base))}, with every default filled in'
             f" and empty fields left out; click to show)</summary><pre>{html.escape(text)}</pre></details>")
 
 
@@ -289,12 +296,14 @@ def report_html(inputs: ReportInputs, figures: list[ReportFigure], verification:
     main, chain = inputs.main, inputs.chain
     base = base if base is not None else chain[-1].directory
     by_name = {f.name: f for f in figures}
-    columns, design, summary = comparison_rows(inputs.compared)
+    compared = inputs.compared
+    columns, design, summary = comparison_rows(compared)
     run_rows = "".join(
-        f"<tr><th>{html.escape(shown_path(d, base))}</th><td>{html.escape(run_label(r))}</td><td>{html.escape(str(r['status']))}</td>"
-        f"<td>{r['iterations']}</td><td>{html.escape(str(r['stop_reason']))}</td><td>{html.escape(r.get('message') or '')}</td></tr>"
-        for d, r in zip(inputs.run_dirs, inputs.runs)
+        f"<tr><th>{html.escape(c.name)}</th><td>{html.escape(shown_path(d, base))}</td><td>{html.escape(run_label(c.result))}</td><td>{html.escape(str(c.result['status']))}</td>"
+        f"<td>{c.result['iterations']}</td><td>{html.escape(str(c.result['stop_reason']))}</td><td>{html.escape(c.result.get('message') or '')}</td></tr>"
+        for d, c in zip(inputs.run_dirs, compared)
     )
+    first, last = compared[0].name, compared[len(chain) - 1].name
     efforts = effort_label({u for units in inputs.units for u in units.values()}).removeprefix("peak ")
     missing = chain[0].result.get("from_run")
     chain_note = f"<p>The first run shown continued {html.escape(missing)}, whose record is no longer there (moved, deleted or overwritten); its iterations are not shown.</p>" if missing else ""
@@ -302,12 +311,12 @@ def report_html(inputs: ReportInputs, figures: list[ReportFigure], verification:
         f"<h1>{html.escape(main['spec_name'])}: co-design report</h1>",
         verification_html(verification),
         "<p>The run reported on, the runs it continued, and the runs compared with it:</p>",
-        f'<table id="runs"><thead><tr><th>run</th><th>mode</th><th>status</th><th>iterations</th><th>stop reason</th><th>message</th></tr></thead><tbody>{run_rows}</tbody></table>',
+        f'<table id="runs"><thead><tr><th>run</th><th>folder</th><th>mode</th><th>status</th><th>iterations</th><th>stop reason</th><th>message</th></tr></thead><tbody>{run_rows}</tbody></table>',
         f"<h2>{html.escape(comparison_title(inputs.compared))}</h2>",
         f"<p>A column per design: the starting point, then the end of each run, named by its folder. Design parameters in mm; {html.escape(efforts)}.</p>",
         _table("comparison", [""] + [c.header for c in columns], design + summary),
         "<h2>Design before and after</h2>",
-        f"<p>Before: the start of {html.escape(shown_path(chain[0].directory, base))}; after: the end of {html.escape(shown_path(chain[-1].directory, base))}. Values in mm.</p>",
+        f"<p>Before: the start of run {html.escape(first)}; after: the end of run {html.escape(last)}. Values in mm.</p>",
         _table("design", ["parameter", "lower (mm)", "upper (mm)", "before (mm)", "after (mm)", "change (mm)"], design_rows(inputs)),
         *[_motion_html(inputs, task, by_name) for task in task_names(inputs)],
         "<h2>Iterations</h2>",
