@@ -1,5 +1,5 @@
-"""The command line, one module per command (optimize, show, report, export, simulate, view,
-import-urdf), thin over the Python API; `common` holds what they share.
+"""The command line, one module per command (optimize, show, report, export, simulate, verify,
+view, import-urdf, examples, new), thin over the Python API; `common` holds what they share.
 
 May import every stage; nothing outside this package imports it."""
 

@@ -153,7 +153,7 @@ def register(app: typer.Typer) -> None:
         change = 100.0 * (final.force - peak0.force) / peak0.force
         console.print(stop_text(result, iterations), highlight=False, soft_wrap=True)
         units = problem.robot.actuators[peak0.actuator].unit, problem.robot.actuators[final.actuator].unit
-        console.print(f"{effort_label(set(units))} {effort_text(peak0.force, units[0])} -> {effort_text(final.force, units[1])} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}", highlight=False)
+        console.print(f"{effort_label({a.unit for a in problem.robot.actuators}, with_unit=False)} {effort_text(peak0.force, units[0])} -> {effort_text(final.force, units[1])} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}", highlight=False)
         if run.spec.multi_task:
             before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
             unit = problem.robot.actuators[final.actuator].unit

@@ -124,13 +124,13 @@ class ComparisonRow:
         return effort_number(value, unit) if unit else format(value * self.scale, self.number_format)
 
 
-def effort_label(units: set[str]) -> str:
-    """The name of a row of actuator efforts, with their unit."""
+def effort_label(units: set[str], with_unit: bool = True) -> str:
+    """The name of a row of actuator efforts, with their unit (or without, when each value has its own)."""
     if units == {"N"}:
-        return "peak actuator force (N)"
+        return "peak actuator force (N)" if with_unit else "peak actuator force"
     if units == {"N m"}:
-        return "peak servo torque (N m)"
-    return "peak actuator force (N) or servo torque (N m)"
+        return "peak servo torque (N m)" if with_unit else "peak servo torque"
+    return "peak actuator force (N) or servo torque (N m)" if with_unit else "peak actuator force or torque"
 
 
 def _peak_unit(column: ComparisonColumn) -> str | None:

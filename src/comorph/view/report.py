@@ -74,7 +74,7 @@ class ReportInputs:
     """Everything the report shows, read once from the run directories."""
 
     chain: list[RunStretch]  # the run reported on and the runs it continued, oldest first
-    run_dirs: list[Path]  # the Table-2 columns after the start: the chain's runs, then the compared ones
+    run_dirs: list[Path]  # the comparison's runs: the chain's, then the compared ones
     runs: list[dict]  # their result.json, in the same order
     spec: Spec  # the spec of the run reported on
     robot: Robot
