@@ -184,6 +184,12 @@ def test_param_with_another_mode_is_refused_in_one_line(tmp_path, args):
     assert not (tmp_path / "run").exists()
 
 
+def test_delta_without_param_is_one_line_before_any_work(tmp_path):
+    code, stdout, stderr = comorph_run("optimize", "--delta", 0.001, "--out", tmp_path / "run")
+    assert code == 2 and stderr.startswith("error: --mode param needs --param NAME") and len(stderr.strip().splitlines()) == 1
+    assert stdout == "" and not (tmp_path / "run").exists()
+
+
 def test_stop_reason_is_in_plain_words_with_units(tmp_path):
     """The run stops on its own (no iteration limit): the line says what stopped it and what the
     last step asked for, with the actuator's unit, and no solver warning reaches the terminal."""

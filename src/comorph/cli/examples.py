@@ -26,7 +26,7 @@ def register(app: typer.Typer) -> None:
         for name in names:
             specs = sorted(p.name for p in example_directory(name).glob("*.yaml"))
             console.print(f"{name:<{width}}  {example_summary(name)} ({', '.join(specs) if specs else 'see its README'})", highlight=False, soft_wrap=True)
-        console.print("copy one to edit: comorph examples copy NAME [DEST]; run one as is: comorph optimize SPEC", highlight=False)
+        console.print("copy one to edit: comorph examples copy NAME [DEST]; run one as is: comorph optimize SPEC", highlight=False, soft_wrap=True)
 
     @examples.command("copy")
     def copy_command(

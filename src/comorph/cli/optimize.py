@@ -27,17 +27,20 @@ def chosen_mode(mode: EditMode | None, parameter: str | None, delta: float | Non
     edit must never silently run force co-design); --param with another --mode is refused."""
     edits = parameter is not None or delta is not None
     if mode is None:
-        return EditMode.PARAMETER if edits else EditMode.FORCE
+        mode = EditMode.PARAMETER if edits else EditMode.FORCE
     if edits and mode is not EditMode.PARAMETER:
         given = "--param" if parameter is not None else "--delta"
         fail(f"{given} edits one design parameter, but --mode {mode.value} lowers the peak force; drop --mode (or give --mode param), or drop --param and --delta")
+    if mode is EditMode.PARAMETER and (parameter is None or delta is None):
+        fail("--mode param needs --param NAME and --delta VALUE (SI units, e.g. --param link1_length --delta 0.001 for +1 mm per step)")
     return mode
 
 
 def stop_text(result: OptimizeResult | NLPResult, iterations: int) -> str:
     """Why the run stopped, for the robot's designer: what stopped it, then what the last step asked for."""
-    done = len(result.history)
-    text = f"stopped after {done} of {iterations} iterations: {result.stop_reason.value}."
+    if isinstance(result, NLPResult):  # one solve, not edit iterations
+        return f"stopped: {result.stop_reason.value}. {result.message}".rstrip()
+    text = f"stopped after {len(result.history)} of {iterations} iterations: {result.stop_reason.value}."
     if result.stop_reason is StopReason.ITERATION_LIMIT:
         return text + " More iterations (--iterations) may lower the peak further."
     return f"{text} {result.message}" if result.message else text
