@@ -263,3 +263,17 @@ def test_show_gives_each_run_its_own_named_column_and_no_nan(force_run, tmp_path
     wide = subprocess.run([sys.executable, "-m", "comorph", "show", str(force_run), str(tmp_path / "arm_run")], capture_output=True, text=True, env={**os.environ, "COLUMNS": "200"})
     text = wide.stdout
     assert wide.returncode == 0 and "nan" not in text and "arm_run: design" in text and "two_link: initial" in text
+
+
+def test_warnings_print_as_one_project_line(capsys):
+    """A spec's warning as it is; another library's on one line, cut short, saying where it came
+    from; brackets in a message are text, not console markup."""
+    from comorph.cli.common import show_warning
+    from comorph.errors import SpecWarning
+
+    show_warning("links[0].length = 30 looks like a unit mistake: it is in m", SpecWarning, "/x/comorph/spec.py", 1)
+    show_warning("Clarabel.rs terminated\nwith status [PrimalInfeasible] " + "x" * 400, UserWarning, "/y/qpsolvers/solvers/clarabel_.py", 7)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "warning: links[0].length = 30 looks like a unit mistake: it is in m"
+    assert lines[1].startswith("warning: Clarabel.rs terminated with status [PrimalInfeasible] xxx") and lines[1].endswith("... (from clarabel_; the run goes on)")
+    assert len(lines) == 2 and len(lines[1]) < 400

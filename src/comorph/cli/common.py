@@ -9,6 +9,7 @@ from typing import NoReturn
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from comorph.errors import SpecWarning
 from comorph.record.run_directory import default_run_directory
@@ -30,9 +31,14 @@ def new_run_directory(name: str, parent: Path = Path("runs")) -> Path:
 
 
 def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """warnings.showwarning for the CLI: one line on stderr, a spec warning as `warning:`."""
-    prefix = "warning" if issubclass(category, SpecWarning) else category.__name__
-    errors.print(f"[yellow]{prefix}:[/] {message}", highlight=False, soft_wrap=True)
+    """warnings.showwarning for the CLI: one `warning:` line on stderr. A spec's own warning is
+    shown as it is; another library's (which comorph did not handle) says where it came from,
+    on one line and cut short."""
+    text = " ".join(str(message).split())
+    if not issubclass(category, SpecWarning):
+        source = Path(filename).parent.name if Path(filename).name == "__init__.py" else Path(filename).stem
+        text = f"{text[:300]}{'...' if len(text) > 300 else ''} (from {source}; the run goes on)"
+    errors.print(f"[yellow]warning:[/] {escape(text)}", highlight=False, soft_wrap=True)
 
 
 def number_option(text: str, option: str, example: str, zero: bool = False) -> float:
