@@ -168,4 +168,6 @@ class Minimax:
         peak = problem.peak(x)
         unit = problem.robot.actuators[peak.actuator].unit
         band = effort_text((1.0 - self.rate) * peak.force, unit)
-        return MinimaxRequest(self.rate, self.pin_design, f"every actuator force within {band} ({self.rate:.0%} below the {effort_text(peak.force, unit)} peak)", active_rows=self.active_rows)
+        units = {a.unit for a in problem.robot.actuators}
+        efforts = "every actuator force" if units == {"N"} else "every servo torque" if units == {"N m"} else "every actuator force and torque"
+        return MinimaxRequest(self.rate, self.pin_design, f"{efforts} within {band} ({self.rate:.0%} below the {effort_text(peak.force, unit)} peak)", active_rows=self.active_rows)
