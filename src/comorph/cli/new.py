@@ -61,7 +61,9 @@ actuators:
 
 # The task: where the end effector must be at each of `frames` instants over `duration` seconds
 # (here a 30 cm level move in 3 s). comorph finds the joint motion and the servo torques, then lowers
-# the peak torque by changing the motion and the design together.
+# the peak torque by changing the motion and the design together. As written, the peak is the
+# shoulder holding the object at the far end, which no link length changes much: co-design lowers
+# it by about 2 %. A faster motion, or a linear actuator's moment arm, gives the design more to do.
 task:
   frames: 7
   duration: 3.0
