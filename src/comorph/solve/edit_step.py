@@ -200,8 +200,8 @@ def solve_edit_step(
         for fraction in (0.5, 0.25, 0.125, 0.0625):
             dx = qp(fraction)
             if dx is not None:
-                return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable; took that")
-        return EditStep(None, 0.0, False, "the requested change is not reachable from here (no QP step of 1/16 of it or more is feasible)")
+                return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable within the robot's limits; took that")
+        return EditStep(None, 0.0, False, "the robot's limits allow none of it from here (no step of 1/16 of it or more is possible)")
     if fraction <= 0.0:
         return EditStep(None, 0.0, False, "the robot's limits allow none of it from here")
     # Back off slightly from the LP's vertex so the QP is strictly feasible.

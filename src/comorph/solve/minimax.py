@@ -28,6 +28,7 @@ import scipy.sparse as sp
 
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import (
+    REACHABLE_FRACTION_TIME_LIMIT,
     STEP_EQUALITY_TOLERANCE,
     STEP_INEQUALITY_TOLERANCE,
     EditStep,
@@ -129,7 +130,7 @@ def solve_minimax_step(
     # largest_reachable_fraction takes rows -A dz - in_y t <= h: band rows are G dz + shrink t <= h_band.
     theta = largest_reachable_fraction(A1z, np.zeros(len(b_eq)), b_eq, sp.vstack([A2z, -band], format="csc"), np.concatenate([np.zeros(len(h_in)), -shrink]), np.concatenate([h_in, h_band]))
     if theta is None:  # the LP gave no answer in its time limit: the caller tries a smaller band
-        return EditStep(None, 0.0, True, "the reachable share of the band could not be computed in time")
+        return EditStep(None, 0.0, True, f"the share of the cut the robot's limits allow could not be computed in time (its linear program's {REACHABLE_FRACTION_TIME_LIMIT:g} s limit)")
     if theta <= 0.0:
         return EditStep(None, 0.0, False, "the robot's limits let no actuator force near the peak come down from here")
     if theta >= 1.0:  # the whole band is feasible: the QP solver, not the constraints, failed
