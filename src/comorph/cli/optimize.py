@@ -159,8 +159,8 @@ def register(app: typer.Typer) -> None:
         console.print(f"{effort_label({a.unit for a in problem.robot.actuators}, with_unit=False)} {effort_text(peak0.force, units[0])} -> {effort_text(final.force, units[1])} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}", highlight=False)
         if run.spec.multi_task:
             before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
-            unit = problem.robot.actuators[final.actuator].unit
-            console.print("per task: " + ", ".join(f"{name} {effort_text(before[name], unit)} -> {effort_text(after[name], unit)}" for name in before), highlight=False)
+            task_unit = problem.robot.actuators[final.actuator].unit
+            console.print("per task: " + ", ".join(f"{name} {effort_text(before[name], task_unit)} -> {effort_text(after[name], task_unit)}" for name in before), highlight=False)
         console.print(f"run record: {out}/result.json, history.jsonl, design.yaml", highlight=False, soft_wrap=True)
         try:
             if verify:  # before the report, which shows the verification first
