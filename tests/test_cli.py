@@ -159,7 +159,7 @@ def test_resume_takes_every_option_from_the_run_and_refuses_a_finished_one(force
     assert given.returncode == 2 and "error: --mode: --resume continues" in given.stderr and "drop --mode" in given.stderr
     finished = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--resume", str(force_run)], capture_output=True, text=True)
     assert finished.returncode == 2 and "Traceback" not in finished.stderr and len(finished.stderr.strip().splitlines()) == 1
-    assert "the run is finished (iteration limit reached), not killed or stopped; continue from it into a new directory with --from-run" in finished.stderr
+    assert "the run is finished (reached the iteration limit), not killed or stopped; continue from it into a new directory with --from-run" in finished.stderr
 
 
 def comorph_run(*args, cwd=None):
