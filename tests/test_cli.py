@@ -1,6 +1,7 @@
 """The command line end to end: optimize writes its run record, show reads it, design.yaml loops back."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -158,4 +159,121 @@ def test_resume_takes_every_option_from_the_run_and_refuses_a_finished_one(force
     assert given.returncode == 2 and "error: --mode: --resume continues" in given.stderr and "drop --mode" in given.stderr
     finished = subprocess.run([sys.executable, "-m", "comorph", "optimize", "--resume", str(force_run)], capture_output=True, text=True)
     assert finished.returncode == 2 and "Traceback" not in finished.stderr and len(finished.stderr.strip().splitlines()) == 1
-    assert "the run is finished (iteration limit reached), not killed or stopped; continue from it into a new directory with --from-run" in finished.stderr
+    assert "the run is finished (reached the iteration limit), not killed or stopped; continue from it into a new directory with --from-run" in finished.stderr
+
+
+def comorph_run(*args, cwd=None):
+    """The CLI's exit status, stdout and stderr (for commands that may fail)."""
+    done = subprocess.run([sys.executable, "-m", "comorph", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return done.returncode, done.stdout, done.stderr
+
+
+def test_param_without_mode_edits_that_parameter(tmp_path):
+    """--param and --delta alone imply --mode param: never a silent force co-design."""
+    comorph_cli("optimize", "--param", "link1_length", "--delta", 0.001, "--iterations", 2, "--no-report", "--no-verify", "--out", tmp_path / "edit")
+    result = json.loads((tmp_path / "edit" / "result.json").read_text())
+    assert result["mode"] == "param" and result["parameter"] == "link1_length"
+    assert result["final"]["design"]["link1_length"] == pytest.approx(result["initial"]["design"]["link1_length"] + 0.002, abs=1e-12)
+
+
+@pytest.mark.parametrize("args", [["--mode", "force", "--param", "link1_length", "--delta", "0.001"], ["--mode", "motion", "--delta", "0.001"]])
+def test_param_with_another_mode_is_refused_in_one_line(tmp_path, args):
+    code, _, stderr = comorph_run("optimize", *args, "--out", tmp_path / "run")
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr
+    assert "edits one design parameter" in stderr and "drop --mode" in stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_delta_without_param_is_one_line_before_any_work(tmp_path):
+    code, stdout, stderr = comorph_run("optimize", "--delta", 0.001, "--out", tmp_path / "run")
+    assert code == 2 and stderr.startswith("error: --mode param needs --param NAME") and len(stderr.strip().splitlines()) == 1
+    assert stdout == "" and not (tmp_path / "run").exists()
+
+
+def test_stop_reason_is_in_plain_words_with_units(tmp_path):
+    """The run stops on its own (no iteration limit): the line says what stopped it and what the
+    last step asked for, with the actuator's unit, and no solver warning reaches the terminal."""
+    code, stdout, stderr = comorph_run("optimize", "--mode", "motion", "--no-report", "--no-verify", "--out", tmp_path / "motion")
+    assert code == 0, stderr
+    line = next(line for line in stdout.splitlines() if line.startswith("stopped after"))
+    result = json.loads((tmp_path / "motion" / "result.json").read_text())
+    assert result["iterations"] < 1000 and f"stopped after {result['iterations']} of 1000 iterations: {result['stop_reason']}." in line
+    assert "The last step asked for every actuator force within" in line and " N peak" in line
+    for jargon in ("of the request)", "by -1%", "0.0156"):
+        assert jargon not in line
+    assert "UserWarning" not in stderr and "Clarabel.rs" not in stderr, stderr
+
+
+def test_version_prints_the_package_version():
+    assert comorph_cli("--version").strip() == f"comorph {comorph.__version__}"
+
+
+def test_examples_lists_every_bundled_example_and_copies_one(tmp_path):
+    from comorph.examples import example_names
+
+    text = comorph_cli("examples")
+    lines = text.splitlines()
+    for name in example_names():
+        line = next(line for line in lines if line.startswith(name + " "))
+        assert len(line.split()) > 3  # a description follows the name
+    assert "manipulator_linear" in example_names() and "section 5.1" in text and "(spec.yaml)" in text
+    comorph_cli("examples", "copy", "tetrabot", cwd=tmp_path)
+    assert sorted(p.name for p in (tmp_path / "tetrabot").iterdir()) == ["README.md", "both.yaml", "rolling.yaml", "walking.yaml"]
+    assert comorph.load_spec(tmp_path / "tetrabot" / "both.yaml").multi_task  # its {spec: rolling.yaml} tasks still resolve
+    comorph_cli("examples", "copy", "manipulator_linear", tmp_path / "mine")
+    assert (tmp_path / "mine" / "spec.yaml").read_text() == (comorph.examples.examples_directory() / "manipulator_linear" / "spec.yaml").read_text()
+    for args in (["copy", "tetrabot", tmp_path / "mine"], ["copy", "no_such_robot"]):
+        code, _, stderr = comorph_run("examples", *args, cwd=tmp_path)
+        assert code == 2 and stderr.startswith("error: examples") and len(stderr.strip().splitlines()) == 1, stderr
+
+
+def test_new_writes_a_commented_spec_that_optimize_runs(tmp_path):
+    comorph_cli("new", "my_arm", cwd=tmp_path)
+    path = tmp_path / "my_arm.yaml"
+    text = path.read_text()
+    assert text.count("\n#") > 5 and "comorph optimize my_arm.yaml" in text
+    spec = comorph.load_spec(path)
+    assert spec.name == "my_arm" and spec.parameters
+    comorph_cli("optimize", "my_arm.yaml", "--iterations", 3, "--no-report", "--out", "run", cwd=tmp_path)
+    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    assert result["spec_name"] == "my_arm" and result["iterations"] >= 1
+    assert result["final"]["peak_actuator_force"] < result["initial"]["peak_actuator_force"]
+    assert json.loads((tmp_path / "run" / "verification.json").read_text())["holds"]
+    code, _, stderr = comorph_run("new", "my_arm", cwd=tmp_path)
+    assert code == 2 and "exists" in stderr and "--force" in stderr
+    code, _, stderr = comorph_run("new", "../bad name", cwd=tmp_path)
+    assert code == 2 and stderr.startswith("error: NAME") and len(stderr.strip().splitlines()) == 1
+
+
+def test_show_gives_each_run_its_own_named_column_and_no_nan(force_run, tmp_path):
+    """Two robots: a start and an end column for each, named by robot and run, blanks for the
+    parameters a robot does not have."""
+    comorph_cli("new", "two_link", cwd=tmp_path)
+    comorph_cli("optimize", "two_link.yaml", "--iterations", 2, "--no-report", "--no-verify", "--out", "arm_run", cwd=tmp_path)
+    from comorph.record.table import compared_runs, comparison_rows
+
+    columns, design, summary = comparison_rows(compared_runs([force_run, tmp_path / "arm_run"]))
+    assert [c.header for c in columns] == ["manipulator_linear: initial", "force: design optimised", "two_link: initial", "arm_run: design optimised"]
+    rows = {row.label: row.cells() for row in design + summary}
+    assert rows["link1_length (mm)"][2:] == ["", ""] and rows["upper_arm_length (mm)"][:2] == ["", ""]
+    assert rows["upper_arm_length (mm)"][2] == "250.0"
+    # A linear actuator's force to 0.1 N, a servo's torque to three significant digits.
+    peaks = rows["peak actuator force (N) or servo torque (N m)"]
+    assert peaks[0] == "724.4" and len(peaks[2].replace(".", "").lstrip("0")) == 3
+    wide = subprocess.run([sys.executable, "-m", "comorph", "show", str(force_run), str(tmp_path / "arm_run")], capture_output=True, text=True, env={**os.environ, "COLUMNS": "200"})
+    text = wide.stdout
+    assert wide.returncode == 0 and "nan" not in text and "arm_run: design" in text and "two_link: initial" in text
+
+
+def test_warnings_print_as_one_project_line(capsys):
+    """A spec's warning as it is; another library's on one line, cut short, saying where it came
+    from; brackets in a message are text, not console markup."""
+    from comorph.cli.common import show_warning
+    from comorph.errors import SpecWarning
+
+    show_warning("links[0].length = 30 looks like a unit mistake: it is in m", SpecWarning, "/x/comorph/spec.py", 1)
+    show_warning("Clarabel.rs terminated\nwith status [PrimalInfeasible] " + "x" * 400, UserWarning, "/y/qpsolvers/solvers/clarabel_.py", 7)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "warning: links[0].length = 30 looks like a unit mistake: it is in m"
+    assert lines[1].startswith("warning: Clarabel.rs terminated with status [PrimalInfeasible] xxx") and lines[1].endswith("... (from clarabel_; the run goes on)")
+    assert len(lines) == 2 and len(lines[1]) < 400
