@@ -126,6 +126,11 @@ class _BorderedKKT:
         return self.lu.solve(np.concatenate([np.zeros(self.n), b]))
 
 
+# Past this many passes (one row in or out each, a re-solve each) a general QP solver is faster:
+# near a legged minimax optimum with 10^4 rows the passes ran 20 s and still did not settle.
+MAX_PASSES = 300
+
+
 class LeastNormQP:
     """The QP's constraint matrices, factorised once; `solve(b, h)` for any right-hand sides."""
 
@@ -140,12 +145,13 @@ class LeastNormQP:
 
     def solve(self, b: np.ndarray, h: np.ndarray, max_passes: int | None = None, start: list[int] | None = None) -> np.ndarray | None:
         """u solving the QP, or None when the working set did not settle (use a general QP solver).
-        By default up to a quarter of the inequality rows may enter: a minimax step near the
-        optimum has a band row active for most forces near the peak (a hundred on a walk).
+        By default up to a quarter of the inequality rows may enter (at most MAX_PASSES passes): a
+        minimax step near the optimum has a band row active for most forces near the peak (a
+        hundred on a walk).
         `start` is a guess of the active rows (the passes correct a wrong guess)."""
         if self.kkt is None:
             return None
-        max_passes = max(30, self.G.shape[0] // 4) if max_passes is None else max_passes
+        max_passes = max(30, min(self.G.shape[0] // 4, MAX_PASSES)) if max_passes is None else max_passes
         if not self.working and start:  # a guess of the active rows, e.g. the last iteration's
             self.working = list(start)
         if self.working:  # a retry with nearby right-hand sides: warm start, else from scratch
