@@ -7,13 +7,19 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from qpsolvers.exceptions import QPError
 
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.edit_step import Linearization
+from comorph.solve.edit_step import EditStep, Linearization
 from comorph.solve.options import EditMode, ForceStrategy, IterationRecord, OptimizeOptions, OptimizeResult, StopReason
 from comorph.solve.retraction import retract
 from comorph.solve.strategies import make_strategy
+
+# What a numerical failure inside one trial step raises (an SVD that does not converge, a
+# factorisation with a zero pivot (SciPy's RuntimeError), a NaN handed to SciPy (ValueError), an
+# overflow, a QP solver's own error): the step failed, and is halved like any other.
+NUMERICAL_FAILURES = (np.linalg.LinAlgError, ArithmeticError, RuntimeError, ValueError, QPError)
 
 
 def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, request: str = "", fraction: float = 1.0, message: str = "", timings=None) -> IterationRecord:
@@ -66,7 +72,10 @@ def optimize(
         peak = problem.peak_actuator_force(x)
         while scale >= options.min_fraction:
             t0 = time.perf_counter()
-            step = request.solve(problem, lin, x, scale, options.weights, options.solver)
+            try:
+                step = request.solve(problem, lin, x, scale, options.weights, options.solver)
+            except NUMERICAL_FAILURES as error:
+                step = EditStep(None, 0.0, True, f"the QP failed ({_describe(error)})")
             timings["qp"] += time.perf_counter() - t0
             if not step.reachable:
                 failure, message = StopReason.UNREACHABLE, step.message
@@ -76,10 +85,12 @@ def optimize(
                 scale /= 2.0
                 continue
             t0 = time.perf_counter()
-            candidate = retract(problem, x + step.dx)
-            error = problem.constraint_error(candidate)
-            violation = problem.inequality_violation(candidate)
+            candidate, error, violation, failed = _retracted(problem, x + step.dx)
             timings["retraction"] += time.perf_counter() - t0
+            if failed:
+                failure, message = StopReason.ERROR_THRESHOLD, f"the retraction failed ({failed}) at {scale:.3g} of the request"
+                scale /= 2.0
+                continue
             valid = error <= options.error_threshold and violation <= options.inequality_tolerance
             new_peak = problem.peak_actuator_force(candidate)
             if valid and (not request.descent or new_peak < peak):
@@ -106,6 +117,24 @@ def optimize(
         if fraction < options.min_fraction:
             return OptimizeResult(x0, x, history, StopReason.STALLED, f"{request.description}: {step_message}")
     return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")
+
+
+def _retracted(problem: CoDesignProblem, x: np.ndarray) -> tuple[np.ndarray, float, float, str]:
+    """The retraction of x with its E and worst inequality violation, and what failed ('' if
+    nothing): a numerical failure or a non-finite point is a failed step, not the end of the run."""
+    try:
+        with np.errstate(all="ignore"):
+            candidate = retract(problem, x)
+            error, violation = problem.constraint_error(candidate), problem.inequality_violation(candidate)
+    except NUMERICAL_FAILURES as failure:
+        return x, np.inf, np.inf, _describe(failure)
+    if not (np.all(np.isfinite(candidate)) and np.isfinite(error) and np.isfinite(violation)):
+        return candidate, np.inf, np.inf, "a value is not finite"
+    return candidate, error, violation, ""
+
+
+def _describe(error: Exception) -> str:
+    return f"{type(error).__name__}: {str(error)[:80]}"
 
 
 def optimize_minimax(
