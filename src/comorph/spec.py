@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StrictInt, ValidationError
 
-from comorph.errors import SpecError, SpecWarning
+from comorph.errors import SpecError, SpecWarning, shown
 
 Scalar = float | str
 Vector3 = tuple[float, float, float]
@@ -368,7 +368,7 @@ def parse_spec(data: dict, source: str = "spec", directory: str | Path | None = 
             raise SpecError(field, "is missing", "add this field to the spec") from None
         if kind == "union_tag_invalid":
             tag = first["ctx"]
-            raise SpecError(f"{field}.{tag['discriminator'].strip(chr(39))}", f"'{tag['tag']}' is not one of {tag['expected_tags']}", "use one of those") from None
+            raise SpecError(f"{field}.{tag['discriminator'].strip(chr(39))}", f"'{shown(tag['tag'])}' is not one of {tag['expected_tags']}", "use one of those") from None
         if kind == "extra_forbidden":
             raise SpecError(field, "is not a known field", "remove it or check its spelling") from None
         raise SpecError(field, first["msg"].lower(), "fix its value") from None
@@ -404,13 +404,16 @@ def _resolve_task_references(spec: Spec, directory: Path) -> None:
         where = f"tasks.{name}.spec"
         path = directory / task.spec
         if not path.is_file():
-            raise SpecError(where, f"no such spec file '{task.spec}'", "give a path relative to this spec")
+            raise SpecError(where, f"no such spec file '{shown(task.spec)}'", "give a path relative to this spec")
+        # Refused before it is validated: only a multi-task spec refers to other specs, so a
+        # referenced single-task spec cannot lead back here (a reference to itself, or a cycle).
+        data = read_yaml(path, where)
+        if isinstance(data, dict) and "tasks" in data:
+            raise SpecError(where, f"'{shown(task.spec)}' is itself a multi-task spec", "reference single-task specs")
         try:
-            other = load_spec(path)
+            other = parse_spec(data, source=str(path), directory=path.resolve().parent)
         except SpecError as error:
-            raise SpecError(where, f"'{task.spec}' is not a valid spec ({error})", "fix that file first") from None
-        if other.tasks is not None:
-            raise SpecError(where, f"'{task.spec}' is itself a multi-task spec", "reference single-task specs")
+            raise SpecError(where, f"'{shown(task.spec)}' is not a valid spec ({error})", "fix that file first") from None
         mine, theirs = _robot_structure(spec), _robot_structure(other)
         for part in mine:
             if mine[part] != theirs[part]:
@@ -423,17 +426,83 @@ def load_spec(path: str | Path) -> Spec:
     path = Path(path)
     if not path.is_file():
         raise SpecError(str(path), "no such spec file", "give the path of a YAML spec")
+    return parse_spec(read_yaml(path, str(path)), source=str(path), directory=path.resolve().parent)
+
+
+# Bounds checked before a YAML file is parsed into data, so that no input can exhaust time, memory
+# or the parser's recursion: the largest bundled spec is 12 kB, 3 levels deep and 2 000 nodes.
+MAX_YAML_BYTES = 4 << 20
+MAX_YAML_NESTING = 32
+MAX_YAML_NODES = 200_000  # scalars, lists and mappings once every alias is expanded
+
+
+def read_yaml(path: Path, field: str):
+    """The data of a YAML file (a spec, a plan file), or a one-line SpecError naming `field`: a file
+    too large, not UTF-8, not YAML, nested too deeply or (by aliases) expanding too far."""
     try:
-        data = yaml.safe_load(path.read_text())
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_YAML_BYTES + 1)
+    except OSError as error:
+        raise SpecError(field, f"cannot be read ({shown(error.strerror or error)})", "check the path and its permissions") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise SpecError(field, f"is larger than {MAX_YAML_BYTES >> 20} MiB", "a spec or plan file is a few kB; check that this is the right file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise SpecError(field, f"is not UTF-8 text (byte 0x{raw[error.start]:02x} at offset {error.start})", "save the file as UTF-8") from None
+    try:
+        _check_yaml_size(text, field)
+        return yaml.safe_load(text)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
-        raise SpecError(str(path), f"is not valid YAML{where}", "fix the YAML syntax") from None
-    return parse_spec(data, source=str(path), directory=path.resolve().parent)
+        raise SpecError(field, f"is not valid YAML{where}", "fix the YAML syntax") from None
+
+
+def _check_yaml_size(text: str, field: str) -> None:
+    """Walk the YAML's events (the parser itself does not recurse) and refuse a document nested
+    deeper than MAX_YAML_NESTING or holding more than MAX_YAML_NODES nodes with its aliases
+    expanded (an alias bomb: a few lines that expand to billions of items), or an alias to a
+    node that contains it (a structure that contains itself)."""
+    expanded = 0  # nodes so far, every alias counted as the whole node it stands for
+    sizes: dict[str, tuple[int, int]] = {}  # anchor -> (expanded nodes, height) of its node
+    open_nodes: list[list] = []  # per open list or mapping: [anchor, expanded at its start, tallest child]
+
+    def add(count: int, height: int, event) -> None:
+        nonlocal expanded
+        expanded += count
+        if expanded > MAX_YAML_NODES:
+            raise SpecError(field, f"expands to more than {MAX_YAML_NODES} values (line {event.start_mark.line + 1}: aliases of aliases?)", "write the values out, or use fewer nested aliases")
+        if len(open_nodes) + height > MAX_YAML_NESTING:
+            raise SpecError(field, f"is nested more than {MAX_YAML_NESTING} levels deep (line {event.start_mark.line + 1})", "a spec is a few levels of mappings and lists; check the brackets")
+        if open_nodes:
+            open_nodes[-1][2] = max(open_nodes[-1][2], height)
+
+    for event in yaml.parse(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml's is 7x faster
+        if isinstance(event, yaml.CollectionStartEvent):
+            add(1, 1, event)
+            open_nodes.append([event.anchor, expanded - 1, 0])
+        elif isinstance(event, yaml.CollectionEndEvent):
+            anchor, start, tallest = open_nodes.pop()
+            if anchor is not None:
+                sizes[anchor] = (expanded - start, tallest + 1)
+            if open_nodes:
+                open_nodes[-1][2] = max(open_nodes[-1][2], tallest + 1)
+        elif isinstance(event, yaml.ScalarEvent):
+            add(1, 1, event)
+            if event.anchor is not None:
+                sizes[event.anchor] = (1, 1)
+        elif isinstance(event, yaml.AliasEvent):
+            if event.anchor not in sizes:
+                if any(node[0] == event.anchor for node in open_nodes):
+                    raise SpecError(field, f"the alias *{shown(event.anchor)} at line {event.start_mark.line + 1} is inside the node it names", "a value cannot contain itself; write it out")
+                continue  # an undefined alias: safe_load reports it as invalid YAML
+            add(*sizes[event.anchor], event)
 
 
 def check_spec(spec: Spec) -> None:
     """Cross-field checks that pydantic cannot express; raises SpecError, warns on magnitudes."""
+    check_sizes(spec)
     for name, p in spec.parameters.items():
         where = f"parameters.{name}"
         if p.lower > p.upper:
@@ -548,6 +617,97 @@ def check_spec(spec: Spec) -> None:
         _check_task(spec, task, "task" if spec.tasks is None else f"tasks.{name}", ee_names)
 
 
+# Sizes and magnitudes past which a spec is refused before anything is built: generous bounds that
+# catch slips and overflow (1e308, 2^63), not design choices; the plausibility warnings are tighter.
+MAX_FRAMES = 1000  # the paper's largest problem has 256; memory grows with the square of frames
+MAX_NODES = 5000  # frames with their collocation points: (frames - 1) (collocation + 1) + 1
+MAX_NAME_LENGTH = 100
+MAX_LENGTH_M = 1.0e3  # lengths, positions, scales and linear speeds: no robot part is a kilometre
+MAX_MASS_KG = 1.0e5  # a link's, a payload's or the base's (a box's from its density too)
+MAX_DENSITY = 1.0e6  # kg/m^3, forty times osmium's
+MIN_STROKE_M = 1.0e-3  # the plan and the edit steps keep 0.1 mm inside both ends of a stroke
+MIN_RANGE_DEG = 0.1  # joint and servo ranges: 0.1 mrad kept inside both ends
+_MAGNITUDE_LIMITS = {  # field name -> (largest |value|, its unit); any other number is a length
+    "mass": (MAX_MASS_KG, "kg"),
+    "density": (MAX_DENSITY, "kg/m^3"),
+    "inertia": (1.0e6, "kg m^2"),
+    "duration": (1.0e5, "s"),
+    "gravity": (1.0e4, "m/s^2"),
+    "friction_coefficient": (1.0e3, ""),
+    "stall_torque": (1.0e9, "N m"),
+    "torque_limit": (1.0e9, "N m"),
+    "max_force": (1.0e9, "N"),
+}
+
+
+def check_sizes(spec: Spec) -> None:
+    """The bounds that keep building a problem finite: names printable on one line, frames and
+    collocation nodes, every number's magnitude, ranges wider than the margins kept inside them."""
+    _check_names(spec)
+    for name, task in (spec.tasks or {"task": spec.task}).items():
+        if task is None or isinstance(task, TaskReference):
+            continue
+        prefix = "task" if spec.tasks is None else f"tasks.{name}"
+        if task.frames > MAX_FRAMES:
+            raise SpecError(f"{prefix}.frames", f"{shown(task.frames)} is more than {MAX_FRAMES}", f"use at most {MAX_FRAMES} frames (the paper's largest problem has 256)")
+        nodes = (task.frames - 1) * (task.collocation + 1) + 1
+        if task.transcription is Transcription.HERMITE and task.collocation >= 0 and nodes > MAX_NODES:
+            raise SpecError(f"{prefix}.collocation", f"{task.frames} frames with {task.collocation} collocation points each make {nodes} nodes, more than {MAX_NODES}", "use fewer frames or collocation points")
+    _check_magnitudes(spec, "", "")
+    for i, link in enumerate(spec.links):
+        joint = link.joint
+        if joint.upper_deg - joint.lower_deg < MIN_RANGE_DEG and joint.upper_deg > joint.lower_deg:
+            raise SpecError(f"links[{i}].joint", f"its range [{joint.lower_deg}, {joint.upper_deg}] deg is narrower than {MIN_RANGE_DEG} deg", "widen it (the motion keeps 0.1 mrad inside both limits)")
+        if link.density is not None and not isinstance(link.length, str):
+            mass = link.density * abs(link.length) * abs(link.width) * abs(link.height)
+            if mass > MAX_MASS_KG:
+                raise SpecError(f"links[{i}].density", f"makes the link {mass:.3g} kg, more than {MAX_MASS_KG:g}", "give the density in kg/m^3 and the sizes in m")
+    for i, act in enumerate(spec.actuators):
+        if isinstance(act, LinearActuatorSpec) and 0 < act.stroke < MIN_STROKE_M:
+            raise SpecError(f"actuators[{i}].stroke", f"{act.stroke} m is shorter than {MIN_STROKE_M} m", "give the stroke in m (the motion keeps 0.1 mm inside both ends)")
+        if isinstance(act, FourBarActuatorSpec) and 0 < act.servo_upper_deg - act.servo_lower_deg < MIN_RANGE_DEG:
+            raise SpecError(f"actuators[{i}].servo_lower_deg", f"the servo's range is narrower than {MIN_RANGE_DEG} deg", "widen it (the motion keeps 0.1 mrad inside both limits)")
+
+
+def _check_names(spec: Spec) -> None:
+    """Every name the spec defines is a short single line of printable text, so that each message,
+    table and file that shows it stays one line."""
+    named = [("name", spec.name), ("base.name", spec.base.name)]
+    named += [(f"parameters.{shown(key)}", key) for key in spec.parameters]
+    named += [(f"tasks.{shown(key)}", key) for key in spec.tasks or {}]
+    named += [(f"actuator_groups.{shown(key)}", key) for key in spec.actuator_groups]
+    for i, link in enumerate(spec.links):
+        named += [(f"links[{i}].name", link.name), (f"links[{i}].joint.name", link.joint.name)]
+    for field, items in (("payloads", spec.payloads), ("end_effectors", spec.end_effectors), ("actuators", spec.actuators)):
+        named += [(f"{field}[{i}].name", item.name) for i, item in enumerate(items)]
+    for where, name in named:
+        if not name or len(name) > MAX_NAME_LENGTH or not name.isprintable():
+            raise SpecError(where, f"'{shown(name)}' is not a name of 1 to {MAX_NAME_LENGTH} printable characters on one line", "rename it, e.g. link1 or front_left_knee")
+
+
+def _check_magnitudes(node, where: str, field: str) -> None:
+    """Every number of a spec within the limit of its kind (_MAGNITUDE_LIMITS, by the name of the
+    field holding it; angles in degrees to 1e5, rates in deg/s or deg/s^2 to 1e9; the rest lengths)."""
+    if isinstance(node, BaseModel):
+        for name in type(node).model_fields:
+            _check_magnitudes(getattr(node, name), f"{where}.{name}" if where else name, name)
+    elif isinstance(node, dict):
+        for key, value in node.items():
+            _check_magnitudes(value, f"{where}.{shown(key)}", field)
+    elif isinstance(node, (list, tuple)):
+        for k, value in enumerate(node):
+            _check_magnitudes(value, f"{where}[{k}]", field)
+    elif isinstance(node, (int, float)) and not isinstance(node, bool) and field not in ("frames", "collocation"):
+        if field.endswith(("_deg_s", "_deg_s2")):
+            limit, unit = 1.0e9, "deg/s" if field.endswith("_s") else "deg/s^2"
+        elif field.endswith("_deg"):
+            limit, unit = 1.0e5, "deg"
+        else:
+            limit, unit = _MAGNITUDE_LIMITS.get(field, (MAX_LENGTH_M, "m"))
+        if not abs(node) <= limit:
+            raise SpecError(where, f"{shown(node)} is beyond +-{limit:g} {unit}".rstrip(), "give a plausible value in SI units (lengths in m, masses in kg, angles in degrees)")
+
+
 def _check_rating(value: float | None, where: str, fix: str, plausible: tuple[float, float], unit: str) -> None:
     """An optional rating or rate limit: absent, or positive; warns outside the plausible range."""
     if value is None:
@@ -651,6 +811,8 @@ def _check_legged(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) 
         signs = [(1, 1), (1, -1), (-1, 1), (-1, -1)]
         gait.footholds = {foot: (sx * half_length, sy * half_width) for foot, (sx, sy) in zip(gait.feet, signs)}
     if isinstance(task.gait, GaitSpec):
+        if len(task.gait.footholds) < (2 if task.gait.type == "trot" else 1):
+            raise SpecError(f"{prefix}.gait.footholds", f"a {task.gait.type} needs {'two feet or more (diagonal pairs swing together)' if task.gait.type == 'trot' else 'a foot'}, got {len(task.gait.footholds)}", "give a foothold per foot")
         if task.gait.com_margin is not None and task.gait.com_margin < 0:
             raise SpecError(f"{prefix}.gait.com_margin", f"must be at least 0 (got {task.gait.com_margin})", "give a distance in m, e.g. 0.015")
         if task.gait.step_length < 0 or task.gait.swing_height <= 0 or task.gait.base_height <= 0:
