@@ -474,7 +474,7 @@ def _check_yaml_size(text: str, field: str) -> None:
         if expanded > MAX_YAML_NODES:
             raise SpecError(field, f"expands to more than {MAX_YAML_NODES} values (line {event.start_mark.line + 1}: aliases of aliases?)", "write the values out, or use fewer nested aliases")
         if len(open_nodes) + height > MAX_YAML_NESTING:
-            raise SpecError(field, f"is nested more than {MAX_YAML_NESTING} levels deep (line {event.start_mark.line + 1})", "a spec is a few levels of mappings and lists; check the brackets")
+            raise SpecError(field, f"is nested more than {MAX_YAML_NESTING} levels deep (line {event.start_mark.line + 1})", "a spec or a plan is a few levels of mappings and lists; check the brackets")
         if open_nodes:
             open_nodes[-1][2] = max(open_nodes[-1][2], height)
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from comorph.errors import SpecError, shown
 from comorph.model.robot import build_robot
 from comorph.plan.balance import balance_plan
 from comorph.plan.gaits import gait_plan
@@ -14,6 +15,16 @@ from comorph.plan.motion_plan import MotionPlan
 from comorph.plan.plan_file import read_plan_file
 from comorph.plan.rolling import MIRROR, roll_plan
 from comorph.spec import RollGaitSpec, Spec
+
+
+def _check_plan_file_feet(spec: Spec, generated, path: Path) -> None:
+    """A plan file's feet are end effectors of the spec (the file was written without it)."""
+    names = [e.name for e in spec.end_effectors]
+    for foot in (*generated.targets, *generated.contacts):
+        if foot not in names:
+            raise SpecError("task.plan_file", f"{shown(path.name)} names a foot {shown(foot)} that is not an end effector", f"use the names of end_effectors: {names}")
+    if spec.base.type != "floating":
+        raise SpecError("task.plan_file", "gives a base trajectory, and this base is fixed", "give targets in the task instead, or set base.type: floating")
 
 
 def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None, robot=None) -> MotionPlan:
@@ -39,6 +50,7 @@ def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None, robot=N
     if task.plan_file is not None:
         path = Path(spec_directory or spec.directory or ".") / task.plan_file
         generated = read_plan_file(path, task.frames)
+        _check_plan_file_feet(spec, generated, path)
         targets.update(generated.targets)
         contacts.update(generated.contacts)
         base_position, base_orientation = generated.base_position, generated.base_orientation
