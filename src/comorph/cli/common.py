@@ -9,6 +9,7 @@ from typing import NoReturn
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from comorph.errors import SpecWarning
 from comorph.record.run_directory import default_run_directory
@@ -19,7 +20,7 @@ errors = Console(stderr=True)
 
 def fail(message: str) -> NoReturn:
     """Print `error: message` on stderr and exit with status 2 (no traceback)."""
-    errors.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    errors.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)  # a name may hold '[/]'
     raise typer.Exit(code=2)
 
 
@@ -32,7 +33,7 @@ def new_run_directory(name: str, parent: Path = Path("runs")) -> Path:
 def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """warnings.showwarning for the CLI: one line on stderr, a spec warning as `warning:`."""
     prefix = "warning" if issubclass(category, SpecWarning) else category.__name__
-    errors.print(f"[yellow]{prefix}:[/] {message}", highlight=False, soft_wrap=True)
+    errors.print(f"[yellow]{prefix}:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
 
 
 def number_option(text: str, option: str, example: str, zero: bool = False) -> float:

@@ -9,6 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from comorph.cli.common import console, fail, new_run_directory, show_warning
@@ -104,7 +105,7 @@ def register(app: typer.Typer) -> None:
             peak0 = problem.peak(x0)
             unit = {a.name: a.unit for a in problem.robot.actuators}  # N or N m, by the critical actuator
             resumed = f", resumed after iteration {run.record['iterations']}" if resume is not None else ""
-            console.print(f"[bold]{run.spec.name}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0.force:.4g} {problem.robot.actuators[peak0.actuator].unit}{resumed}")
+            console.print(f"[bold]{escape(run.spec.name)}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {peak0.force:.4g} {problem.robot.actuators[peak0.actuator].unit}{resumed}")
             with stop_requests() as stop:
                 if resume is None and solver is OptimizeSolver.IPOPT:
                     result = run.optimize_nlp(nlp_options_for(mode), directory=out, overwrite=overwrite)
