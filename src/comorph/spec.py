@@ -417,7 +417,7 @@ def _resolve_task_references(spec: Spec, directory: Path) -> None:
         mine, theirs = _robot_structure(spec), _robot_structure(other)
         for part in mine:
             if mine[part] != theirs[part]:
-                raise SpecError(where, f"'{task.spec}' describes a different robot (its {part} differ)", "reference specs of this same robot, or list the task inline")
+                raise SpecError(where, f"'{shown(task.spec)}' describes a different robot (its {part} differ)", "reference specs of this same robot, or list the task inline")
         spec.tasks[name] = other.task
         spec._task_directories[name] = other.directory
 
@@ -513,7 +513,7 @@ def check_spec(spec: Spec) -> None:
     def scalar(value: Scalar, where: str, positive: bool = False) -> float:
         if isinstance(value, str):
             if value not in spec.parameters:
-                raise SpecError(where, f"names an unknown design parameter '{value}'", "declare it under parameters or give a number")
+                raise SpecError(where, f"names an unknown design parameter '{shown(value)}'", "declare it under parameters or give a number")
             number = spec.parameters[value].value
             if positive and spec.parameters[value].lower <= 0:
                 raise SpecError(f"parameters.{value}", "lower bound must be positive for a length", "set lower > 0")
@@ -530,11 +530,11 @@ def check_spec(spec: Spec) -> None:
     for i, link in enumerate(spec.links):
         where = f"links[{i}]"
         if link.name in link_names:
-            raise SpecError(f"{where}.name", f"link '{link.name}' is defined twice", "give each link a unique name")
+            raise SpecError(f"{where}.name", f"link '{shown(link.name)}' is defined twice", "give each link a unique name")
         if link.parent not in link_names:
-            raise SpecError(f"{where}.parent", f"unknown link '{link.parent}'", f"use one of {link_names} (parents come before children)")
+            raise SpecError(f"{where}.parent", f"unknown link '{shown(link.parent)}'", f"use one of {link_names} (parents come before children)")
         if link.joint.name in joint_names:
-            raise SpecError(f"{where}.joint.name", f"joint '{link.joint.name}' is defined twice", "give each joint a unique name")
+            raise SpecError(f"{where}.joint.name", f"joint '{shown(link.joint.name)}' is defined twice", "give each joint a unique name")
         scalar(link.length, f"{where}.length", positive=True)
         for field in ("width", "height"):
             if getattr(link, field) <= 0:
@@ -554,7 +554,7 @@ def check_spec(spec: Spec) -> None:
 
     def point(p: PointSpec | PayloadSpec | EndEffectorSpec, where: str) -> None:
         if p.link not in link_names:
-            raise SpecError(f"{where}.link", f"unknown link '{p.link}'", f"use one of {link_names}")
+            raise SpecError(f"{where}.link", f"unknown link '{shown(p.link)}'", f"use one of {link_names}")
         if p.link == spec.base.name and p.anchor == "end":
             raise SpecError(f"{where}.anchor", "the base has no end", "use anchor: start on the base")
         for k, value in enumerate(p.offset):
@@ -577,11 +577,11 @@ def check_spec(spec: Spec) -> None:
     for i, act in enumerate(spec.actuators):
         where = f"actuators[{i}]"
         if act.name in names:
-            raise SpecError(f"{where}.name", f"actuator '{act.name}' is defined twice", "give each actuator a unique name")
+            raise SpecError(f"{where}.name", f"actuator '{shown(act.name)}' is defined twice", "give each actuator a unique name")
         names.add(act.name)
         if isinstance(act, RotaryActuatorSpec):
             if act.joint not in joint_names:
-                raise SpecError(f"{where}.joint", f"unknown joint '{act.joint}'", f"use one of {joint_names}")
+                raise SpecError(f"{where}.joint", f"unknown joint '{shown(act.joint)}'", f"use one of {joint_names}")
             actuated.add(act.joint)
             _check_servo_ratings(act, where)
         elif isinstance(act, FourBarActuatorSpec):
@@ -603,7 +603,7 @@ def check_spec(spec: Spec) -> None:
     for group, members in spec.actuator_groups.items():
         for member in members:
             if member not in names:
-                raise SpecError(f"actuator_groups.{group}", f"names an unknown actuator '{member}'", "use names from actuators")
+                raise SpecError(f"actuator_groups.{group}", f"names an unknown actuator '{shown(member)}'", "use names from actuators")
 
     if (spec.task is None) == (spec.tasks is None):
         raise SpecError("task", "a spec needs either task or tasks (several tasks sharing one design)", "give exactly one of them")
@@ -658,8 +658,10 @@ def check_sizes(spec: Spec) -> None:
         joint = link.joint
         if joint.upper_deg - joint.lower_deg < MIN_RANGE_DEG and joint.upper_deg > joint.lower_deg:
             raise SpecError(f"links[{i}].joint", f"its range [{joint.lower_deg}, {joint.upper_deg}] deg is narrower than {MIN_RANGE_DEG} deg", "widen it (the motion keeps 0.1 mrad inside both limits)")
-        if link.density is not None and not isinstance(link.length, str):
-            mass = link.density * abs(link.length) * abs(link.width) * abs(link.height)
+        # A length parameter can grow to its upper bound, and the box's mass with it.
+        length = spec.parameters[link.length].upper if link.length in spec.parameters else link.length
+        if link.density is not None and not isinstance(length, str):
+            mass = link.density * abs(length) * abs(link.width) * abs(link.height)
             if mass > MAX_MASS_KG:
                 raise SpecError(f"links[{i}].density", f"makes the link {mass:.3g} kg, more than {MAX_MASS_KG:g}", "give the density in kg/m^3 and the sizes in m")
     for i, act in enumerate(spec.actuators):
@@ -845,7 +847,7 @@ def _check_roll_gait(task: TaskSpec, prefix: str, ee_names: list[str]) -> None:
         raise SpecError(f"{where}.feet", f"names {len(gait.feet)} feet, but a rolling tetrahedron has four vertices", "list four feet: [edge foot at +x, edge foot at -x, back foot, top foot]")
     for name in gait.feet:
         if name not in ee_names:
-            raise SpecError(f"{where}.feet", f"names an unknown end effector '{name}'", f"use four of {ee_names}")
+            raise SpecError(f"{where}.feet", f"names an unknown end effector '{shown(name)}'", f"use four of {ee_names}")
     if len(set(gait.feet)) != 4:
         raise SpecError(f"{where}.feet", "names a foot twice", "list four different feet")
     for field in ("edge_length", "base_height"):
@@ -894,14 +896,14 @@ def _check_link_inertia(spec: Spec, link: LinkSpec, where: str) -> None:
 
 def _check_fourbar(spec: Spec, act: FourBarActuatorSpec, where: str, joint_names, scalar, point) -> None:
     if act.joint not in joint_names:
-        raise SpecError(f"{where}.joint", f"unknown joint '{act.joint}'", f"use one of {joint_names}")
+        raise SpecError(f"{where}.joint", f"unknown joint '{shown(act.joint)}'", f"use one of {joint_names}")
     link = spec.links[joint_names.index(act.joint)]
     point(act.servo, f"{where}.servo")
     point(act.rocker, f"{where}.rocker")
     if act.servo.link != link.parent:
-        raise SpecError(f"{where}.servo.link", f"'{act.servo.link}' is not in the loop of {act.joint}", f"mount the servo on '{link.parent}', the joint's parent link")
+        raise SpecError(f"{where}.servo.link", f"'{shown(act.servo.link)}' is not in the loop of {act.joint}", f"mount the servo on '{shown(link.parent)}', the joint's parent link")
     if act.rocker.link != link.name:
-        raise SpecError(f"{where}.rocker.link", f"'{act.rocker.link}' is not in the loop of {act.joint}", f"put the passive joint on '{link.name}', the joint's child link")
+        raise SpecError(f"{where}.rocker.link", f"'{shown(act.rocker.link)}' is not in the loop of {act.joint}", f"put the passive joint on '{shown(link.name)}', the joint's child link")
     crank = scalar(act.crank_length, f"{where}.crank_length", positive=True)
     coupler = scalar(act.coupler_length, f"{where}.coupler_length", positive=True)
     if act.servo_lower_deg >= act.servo_upper_deg:
