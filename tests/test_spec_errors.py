@@ -387,3 +387,18 @@ def test_the_fourbar_arm_started_toward_its_upper_bounds_runs_past_the_singular_
     result = comorph.optimize(problem, x0, comorph.OptimizeOptions(iterations=200))
     assert len(result.history) > 175, (len(result.history), result.message)
     assert problem.peak_actuator_force(result.x) < problem.peak_actuator_force(x0)
+
+
+def test_the_number_of_links_has_an_upper_bound():
+    # Building grows faster than linearly in the links: 600 links took 80 s before the IK even began.
+    def many_links(d):
+        d["links"] += [{**copy.deepcopy(d["links"][-1]), "name": f"extra{k}", "parent": "link4" if k == 0 else f"extra{k - 1}", "joint": {**d["links"][-1]["joint"], "name": f"extra_joint{k}"}} for k in range(200)]
+
+    one_line_error(lambda: parse(broken(many_links)), "links", "has 204 entries, more than 200")
+
+
+def test_frames_closer_than_a_tenth_of_a_millisecond_are_refused():
+    # A 1 us walk asks for accelerations of 1e12 m/s^2: the force QPs ran for minutes on main.
+    data = copy.deepcopy(QUADRUPED)
+    data["task"]["duration"] = 1e-6
+    one_line_error(lambda: comorph.parse_spec(data), "task.duration", "puts the frames less than 0.1 ms apart")

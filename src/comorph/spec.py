@@ -622,9 +622,13 @@ def check_spec(spec: Spec) -> None:
 MAX_FRAMES = 1000  # the paper's largest problem has 256; memory grows with the square of frames
 MAX_NODES = 5000  # frames with their collocation points: (frames - 1) (collocation + 1) + 1
 MAX_NAME_LENGTH = 100
+MAX_LINKS = 200  # building the problem grows faster than linearly: 200 links take seconds, 600 minutes
+MAX_ENTRIES = 1000  # actuators, payloads, end effectors, parameters, groups
+MAX_TASKS = 20  # each task is a problem of its own
 MAX_LENGTH_M = 1.0e3  # lengths, positions, scales and linear speeds: no robot part is a kilometre
 MAX_MASS_KG = 1.0e5  # a link's, a payload's or the base's (a box's from its density too)
 MAX_DENSITY = 1.0e6  # kg/m^3, forty times osmium's
+MIN_FRAME_INTERVAL_S = 1.0e-4  # 10 kHz: denser frames make accelerations (and forces) of 1e8 g
 MIN_STROKE_M = 1.0e-3  # the plan and the edit steps keep 0.1 mm inside both ends of a stroke
 MIN_RANGE_DEG = 0.1  # joint and servo ranges: 0.1 mrad kept inside both ends
 _MAGNITUDE_LIMITS = {  # field name -> (largest |value|, its unit); any other number is a length
@@ -643,6 +647,11 @@ _MAGNITUDE_LIMITS = {  # field name -> (largest |value|, its unit); any other nu
 def check_sizes(spec: Spec) -> None:
     """The bounds that keep building a problem finite: names printable on one line, frames and
     collocation nodes, every number's magnitude, ranges wider than the margins kept inside them."""
+    counts = {"links": (spec.links, MAX_LINKS), "tasks": (spec.tasks or {}, MAX_TASKS)}
+    counts |= {field: (getattr(spec, field), MAX_ENTRIES) for field in ("actuators", "payloads", "end_effectors", "parameters", "actuator_groups")}
+    for field, (entries, limit) in counts.items():
+        if len(entries) > limit:
+            raise SpecError(field, f"has {len(entries)} entries, more than {limit}", "split the robot or the task, or check the file")
     _check_names(spec)
     for name, task in (spec.tasks or {"task": spec.task}).items():
         if task is None or isinstance(task, TaskReference):
@@ -650,6 +659,8 @@ def check_sizes(spec: Spec) -> None:
         prefix = "task" if spec.tasks is None else f"tasks.{name}"
         if task.frames > MAX_FRAMES:
             raise SpecError(f"{prefix}.frames", f"{shown(task.frames)} is more than {MAX_FRAMES}", f"use at most {MAX_FRAMES} frames (the paper's largest problem has 256)")
+        if 0 < task.duration < MIN_FRAME_INTERVAL_S * (task.frames - 1):
+            raise SpecError(f"{prefix}.duration", f"{task.duration} s puts the frames less than {MIN_FRAME_INTERVAL_S * 1e3:g} ms apart", "give the duration in seconds, or use fewer frames")
         nodes = (task.frames - 1) * (task.collocation + 1) + 1
         if task.transcription is Transcription.HERMITE and task.collocation >= 0 and nodes > MAX_NODES:
             raise SpecError(f"{prefix}.collocation", f"{task.frames} frames with {task.collocation} collocation points each make {nodes} nodes, more than {MAX_NODES}", "use fewer frames or collocation points")
