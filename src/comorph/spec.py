@@ -502,7 +502,7 @@ def _check_yaml_size(text: str, field: str) -> None:
 
 def check_spec(spec: Spec) -> None:
     """Cross-field checks that pydantic cannot express; raises SpecError, warns on magnitudes."""
-    check_sizes(spec)
+    _check_sizes(spec)
     for name, p in spec.parameters.items():
         where = f"parameters.{name}"
         if p.lower > p.upper:
@@ -644,7 +644,7 @@ _MAGNITUDE_LIMITS = {  # field name -> (largest |value|, its unit); any other nu
 }
 
 
-def check_sizes(spec: Spec) -> None:
+def _check_sizes(spec: Spec) -> None:
     """The bounds that keep building a problem finite: names printable on one line, frames and
     collocation nodes, every number's magnitude, ranges wider than the margins kept inside them."""
     counts = {"links": (spec.links, MAX_LINKS), "tasks": (spec.tasks or {}, MAX_TASKS)}
