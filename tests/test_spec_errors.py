@@ -402,3 +402,11 @@ def test_frames_closer_than_a_tenth_of_a_millisecond_are_refused():
     data = copy.deepcopy(QUADRUPED)
     data["task"]["duration"] = 1e-6
     one_line_error(lambda: comorph.parse_spec(data), "task.duration", "puts the frames less than 0.1 ms apart")
+
+
+@pytest.mark.parametrize("content, words", [(b"base: \xff\n", "is not UTF-8 text"), (b"base: " + b"[" * 100 + b"]" * 100, "nested more than 32 levels")])
+def test_an_overlay_is_read_within_the_same_bounds_as_a_spec(tmp_path, content, words):
+    from comorph.model.urdf_import import read_overlay
+
+    (tmp_path / "overlay.yaml").write_bytes(content)
+    one_line_error(lambda: read_overlay(tmp_path / "overlay.yaml"), str(tmp_path / "overlay.yaml"), words)

@@ -53,7 +53,7 @@ from comorph.errors import ComorphError, SpecError, SpecWarning
 from comorph.model.robot import build_robot
 from comorph.model.spatial import inertia_about_com, rotation_about_axis, rotation_rpy, rpy_rotation
 from comorph.model.urdf_visuals import UrdfVisual, read_visuals
-from comorph.spec import ParameterSpec, Spec, inertia_matrix, parse_spec
+from comorph.spec import ParameterSpec, Spec, inertia_matrix, parse_spec, read_yaml
 
 COMORPH_NAMESPACE = "urn:comorph"  # the exporter's <comorph:...> elements (gravity, linear actuators)
 AXES = "xyz"
@@ -306,13 +306,7 @@ def read_overlay(path: str | Path) -> Overlay:
     path = Path(path)
     if not path.is_file():
         raise SpecError(str(path), "no such overlay file", "give the path of the YAML overlay")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        raise SpecError(str(path), "is not valid YAML" + (f" at line {mark.line + 1}" if mark else ""), "fix the YAML syntax") from None
-    except OSError as error:
-        raise SpecError(str(path), f"cannot be read ({error.strerror})", "check its permissions") from None
+    data = read_yaml(path, str(path))  # bounded like a spec: UTF-8, size, nesting, aliases
     if not isinstance(data, dict):
         raise SpecError(str(path), "is not a mapping of fields", "write the overlay as YAML key: value pairs")
     try:
