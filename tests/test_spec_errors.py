@@ -244,7 +244,8 @@ def test_a_trot_with_one_foothold_is_refused():
         (lambda d: d["payloads"][0].__setitem__("mass", 1e9), "payloads[0].mass", "beyond +-100000 kg"),
         (lambda d: d["parameters"]["link1_length"].update(upper=1e300), "parameters.link1_length.upper", "beyond +-1000 m"),
         (lambda d: d["task"]["targets"]["hand"][2].__setitem__(0, -1e10), "task.targets.hand[2][0]", "beyond +-1000 m"),
-        (lambda d: d["links"][0]["joint"].__setitem__("upper_deg", 1e200), "links[0].joint.upper_deg", "beyond +-100000 deg"),
+        (lambda d: d["links"][0]["joint"].__setitem__("upper_deg", 1e200), "links[0].joint.upper_deg", "beyond +-1e+20 deg"),
+        (lambda d: d["links"][0]["joint"].__setitem__("rpy_deg", [0, 1e6, 0]), "links[0].joint.rpy_deg[1]", "beyond +-100000 deg"),
         (lambda d: d.__setitem__("gravity", [0, 0, -1e6]), "gravity[2]", "beyond +-10000 m/s^2"),
     ],
 )
@@ -410,3 +411,8 @@ def test_an_overlay_is_read_within_the_same_bounds_as_a_spec(tmp_path, content, 
 
     (tmp_path / "overlay.yaml").write_bytes(content)
     one_line_error(lambda: read_overlay(tmp_path / "overlay.yaml"), str(tmp_path / "overlay.yaml"), words)
+
+
+def test_joint_limits_of_a_urdf_joint_without_limits_pass():
+    # URDF writers give such a joint +-1e16 rad (iris.urdf in example-robot-data).
+    parse(broken(lambda d: d["links"][0]["joint"].update(lower_deg=-5.7295779513082323e17, upper_deg=5.7295779513082323e17)))

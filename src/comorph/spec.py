@@ -641,6 +641,8 @@ _MAGNITUDE_LIMITS = {  # field name -> (largest |value|, its unit); any other nu
     "stall_torque": (1.0e9, "N m"),
     "torque_limit": (1.0e9, "N m"),
     "max_force": (1.0e9, "N"),
+    # A URDF writes a joint without limits as +-1e16 rad (5.7e17 deg): such limits pass.
+    **{field: (1.0e20, "deg") for field in ("lower_deg", "upper_deg", "servo_lower_deg", "servo_upper_deg")},
 }
 
 
@@ -700,7 +702,7 @@ def _check_names(spec: Spec) -> None:
 
 def _check_magnitudes(node, where: str, field: str) -> None:
     """Every number of a spec within the limit of its kind (_MAGNITUDE_LIMITS, by the name of the
-    field holding it; angles in degrees to 1e5, rates in deg/s or deg/s^2 to 1e9; the rest lengths)."""
+    field holding it; other angles in degrees to 1e5, rates in deg/s or deg/s^2 to 1e9; the rest lengths)."""
     if isinstance(node, BaseModel):
         for name in type(node).model_fields:
             _check_magnitudes(getattr(node, name), f"{where}.{name}" if where else name, name)
@@ -711,7 +713,9 @@ def _check_magnitudes(node, where: str, field: str) -> None:
         for k, value in enumerate(node):
             _check_magnitudes(value, f"{where}[{k}]", field)
     elif isinstance(node, (int, float)) and not isinstance(node, bool) and field not in ("frames", "collocation"):
-        if field.endswith(("_deg_s", "_deg_s2")):
+        if field in _MAGNITUDE_LIMITS:
+            limit, unit = _MAGNITUDE_LIMITS[field]
+        elif field.endswith(("_deg_s", "_deg_s2")):
             limit, unit = 1.0e9, "deg/s" if field.endswith("_s") else "deg/s^2"
         elif field.endswith("_deg"):
             limit, unit = 1.0e5, "deg"
