@@ -7,8 +7,15 @@ duplicates, undefined references, YAML tags, alias bombs, deep nesting, random b
 (`load_spec` of a file), and for a sample on to the problem (`problem_from_spec`, which builds the
 robot, the plan and the CasADi functions; nothing is solved). Hypothesis runs derandomized (fixed
 cases, the same on every machine): LOAD_CASES validation cases and BUILD_CASES building cases. Each
-test prints its tally (run `pytest -s` or see the captured output), e.g.
-`spec fuzz, validation: 300 cases: 61 loaded, 239 one-line errors, 0 other exceptions`.
+test prints its tally and the mutations it made (`pytest -s tests/test_spec_fuzz.py`); measured
+here (2-core machine shared with other jobs):
+
+    spec fuzz, validation: 400 cases: 56 loaded, 344 one-line errors, 0 other exceptions (22.3 s)
+    spec fuzz, building: 80 cases: 12 loaded, 68 one-line errors, 0 other exceptions (3.2 s)
+
+On main before issue 13 the validation test found six distinct tracebacks within its first cases
+(a spec that is not UTF-8, a lone surrogate echoed, a 5000-character echo, a task referring to its
+own spec, ...).
 """
 
 from __future__ import annotations
