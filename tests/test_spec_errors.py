@@ -416,3 +416,8 @@ def test_an_overlay_is_read_within_the_same_bounds_as_a_spec(tmp_path, content, 
 def test_joint_limits_of_a_urdf_joint_without_limits_pass():
     # URDF writers give such a joint +-1e16 rad (iris.urdf in example-robot-data).
     parse(broken(lambda d: d["links"][0]["joint"].update(lower_deg=-5.7295779513082323e17, upper_deg=5.7295779513082323e17)))
+
+
+def test_an_integer_of_a_hundred_thousand_digits_is_refused(tmp_path):
+    # Python's int() refuses more than 4300 digits with a ValueError, raised inside the YAML loader.
+    one_line_error(load_text(tmp_path, "name: arm\nlinks: [" + "9" * 100_000 + "]\n"), str(tmp_path / "spec.yaml"), "holds a value that cannot be read")

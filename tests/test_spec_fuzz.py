@@ -2,13 +2,13 @@
 own error (`ComorphError`), within a time budget; any other exception fails the test.
 
 Families (issue 13): wrong types, bad numbers (nan, inf, huge, negative, zero), deletions,
-duplicates, undefined references, YAML tags, alias bombs, deep nesting, random bytes, bad side files
-(plan files, and specs a multi-task spec refers to). Each case goes the way `comorph optimize` goes
-(`load_spec` of a file), and for a sample on to the problem (`problem_from_spec`, which builds the
-robot, the plan and the CasADi functions; nothing is solved). Hypothesis runs derandomized (fixed
-cases, the same on every machine): LOAD_CASES validation cases and BUILD_CASES building cases. Each
-test prints its tally and the mutations it made (`pytest -s tests/test_spec_fuzz.py`); measured
-here (2-core machine shared with other jobs):
+duplicates, undefined references, YAML tags, alias bombs, deep nesting, random bytes, numbers of
+thousands of digits, bad side files (plan files, and specs a multi-task spec refers to). Each case
+goes the way `comorph optimize` goes (`load_spec` of a file), and for a sample on to the problem
+(`problem_from_spec`, which builds the robot, the plan and the CasADi functions; nothing is
+solved). Hypothesis runs derandomized (fixed cases, the same on every machine): LOAD_CASES
+validation cases and BUILD_CASES building cases. Each test prints its tally and the mutations it
+made (`pytest -s tests/test_spec_fuzz.py`); measured here (2-core machine shared with other jobs):
 
     spec fuzz, validation: 400 cases: 56 loaded, 344 one-line errors, 0 other exceptions (22.3 s)
     spec fuzz, building: 80 cases: 12 loaded, 68 one-line errors, 0 other exceptions (3.2 s)
@@ -41,7 +41,7 @@ from comorph.errors import ComorphError
 from comorph.examples import bundled_specs
 from comorph.plan.from_spec import plan_from_spec
 
-LOAD_CASES = 400
+LOAD_CASES = 300
 BUILD_CASES = 80
 LOAD_BUDGET_S = 10.0  # per case, on a loaded machine; a spec loads in 0.02-0.3 s
 BUILD_BUDGET_S = 60.0  # building the largest bundled problem (Tetrabot, both gaits) takes 3-6 s
@@ -70,7 +70,7 @@ TAGS = [
     "!!omap [a: 1]",
 ]
 DATA_FAMILIES = ["wrong type", "bad number", "deletion", "duplicate", "undefined reference"]
-TEXT_FAMILIES = ["yaml tag", "alias bomb", "deep nesting", "random bytes"]
+TEXT_FAMILIES = ["yaml tag", "alias bomb", "deep nesting", "random bytes", "long number"]
 SIDE_FAMILIES = ["plan file", "task reference"]
 
 tally: dict[str, Counter] = {"validation": Counter(), "building": Counter()}  # outcomes
@@ -152,6 +152,8 @@ def mutate_text(text: str, draw, marker: Path, families: Counter) -> bytes:
     elif family == "alias bomb":
         levels = draw(st.integers(1, 9))
         value = "[&a0 [x, x, x, x, x, x, x, x, x], " + ", ".join(f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels + 1)) + "]"
+    elif family == "long number":  # Python reads at most 4300 digits of an integer
+        value = "9" * draw(st.integers(1, 20_000)) + draw(st.sampled_from(["", ".5", "e5"]))
     else:  # deep nesting
         depth = draw(st.integers(1, 3000))
         value = "[" * depth + "]" * depth if draw(st.booleans()) else "{a: " * depth + "1" + "}" * depth

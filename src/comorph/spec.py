@@ -457,6 +457,8 @@ def read_yaml(path: Path, field: str):
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise SpecError(field, f"is not valid YAML{where}", "fix the YAML syntax") from None
+    except ValueError as error:  # Python refuses to read an integer of more than 4300 digits
+        raise SpecError(field, f"holds a value that cannot be read ({shown(str(error))})", "write numbers with a few digits") from None
 
 
 def _check_yaml_size(text: str, field: str) -> None:
