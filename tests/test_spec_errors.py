@@ -418,6 +418,8 @@ def test_joint_limits_of_a_urdf_joint_without_limits_pass():
     parse(broken(lambda d: d["links"][0]["joint"].update(lower_deg=-5.7295779513082323e17, upper_deg=5.7295779513082323e17)))
 
 
-def test_an_integer_of_a_hundred_thousand_digits_is_refused(tmp_path):
-    # Python's int() refuses more than 4300 digits with a ValueError, raised inside the YAML loader.
-    one_line_error(load_text(tmp_path, "name: arm\nlinks: [" + "9" * 100_000 + "]\n"), str(tmp_path / "spec.yaml"), "holds a value that cannot be read")
+@pytest.mark.parametrize("value", ["9" * 100_000, "!!int x", "!!float x"])
+def test_a_number_the_yaml_loader_cannot_read_is_refused(tmp_path, value):
+    # ValueErrors inside the YAML loader: Python's int() refuses more than 4300 digits, and a tag
+    # can force a type on text that has none.
+    one_line_error(load_text(tmp_path, f"name: arm\nlinks: [{value}]\n"), str(tmp_path / "spec.yaml"), "holds a value that cannot be read")
