@@ -10,8 +10,8 @@ solved). Hypothesis runs derandomized (fixed cases, the same on every machine): 
 validation cases and BUILD_CASES building cases. Each test prints its tally and the mutations it
 made (`pytest -s tests/test_spec_fuzz.py`); measured here (2-core machine shared with other jobs):
 
-    spec fuzz, validation: 400 cases: 56 loaded, 344 one-line errors, 0 other exceptions (22.3 s)
-    spec fuzz, building: 80 cases: 12 loaded, 68 one-line errors, 0 other exceptions (3.2 s)
+    spec fuzz, validation: 300 cases: 55 loaded, 245 one-line errors, 0 other exceptions (19.6 s)
+    spec fuzz, building: 80 cases: 12 loaded, 68 one-line errors, 0 other exceptions (4.9 s)
 
 On main before issue 13 the validation test found six distinct tracebacks within its first cases
 (a spec that is not UTF-8, a lone surrogate echoed, a 5000-character echo, a task referring to its
