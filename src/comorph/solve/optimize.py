@@ -9,7 +9,7 @@ from collections.abc import Callable
 import numpy as np
 from qpsolvers.exceptions import QPError
 
-from comorph.errors import ComorphError
+from comorph.errors import ComorphError, printable
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import EditStep, Linearization
 from comorph.solve.options import EditMode, ForceStrategy, IterationRecord, OptimizeOptions, OptimizeResult, StopReason
@@ -134,7 +134,7 @@ def _retracted(problem: CoDesignProblem, x: np.ndarray) -> tuple[np.ndarray, flo
 
 
 def _describe(error: Exception) -> str:
-    return f"{type(error).__name__}: {str(error)[:80]}"
+    return f"{type(error).__name__}: {printable(str(error))}"  # CasADi's messages run over several lines
 
 
 def optimize_minimax(
