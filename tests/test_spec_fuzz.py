@@ -226,8 +226,8 @@ def _mutated_csv(plan: dict, draw) -> bytes:
     return text
 
 
-class OverBudget(Exception):
-    pass
+class OverBudget(BaseException):
+    """A case over its time budget (a BaseException, so that no `except Exception` swallows it)."""
 
 
 @contextmanager
