@@ -20,7 +20,7 @@ errors = Console(stderr=True)
 
 def fail(message: str) -> NoReturn:
     """Print `error: message` on stderr and exit with status 2 (no traceback)."""
-    errors.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    errors.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)  # a name may hold '[/]'
     raise typer.Exit(code=2)
 
 
