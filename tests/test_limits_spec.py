@@ -378,7 +378,7 @@ def inverse_kinematics_limits(request, monkeypatch):
     moment arms too (its actuator-side limits taken with include_moment_arms=True)."""
     if request.param == "with moment arms":
         for module in ("comorph.plan.inverse_kinematics", "comorph.plan.balance"):
-            monkeypatch.setattr(sys.modules[module], "actuator_limits", lambda robot: actuator_limits(robot, include_moment_arms=True))
+            monkeypatch.setattr(sys.modules[module], "actuator_limits", lambda robot, include_moment_arms=False: actuator_limits(robot, include_moment_arms=True))
     return request.param
 
 
