@@ -277,3 +277,20 @@ def test_warnings_print_as_one_project_line(capsys):
     assert lines[0] == "warning: links[0].length = 30 looks like a unit mistake: it is in m"
     assert lines[1].startswith("warning: Clarabel.rs terminated with status [PrimalInfeasible] xxx") and lines[1].endswith("... (from clarabel_; the run goes on)")
     assert len(lines) == 2 and len(lines[1]) < 400
+
+
+def test_transcription_and_collocation_options_override_the_spec_and_are_recorded(tmp_path):
+    out = tmp_path / "hermite"
+    comorph_cli("optimize", "--transcription", "hermite", "--collocation", 2, "--iterations", 2, "--no-report", "--no-verify", "--out", out)
+    task = yaml.safe_load((out / "spec.yaml").read_text())["task"]
+    assert task["transcription"] == "hermite" and task["collocation"] == 2
+    result = json.loads((out / "result.json").read_text())
+    frames = task["frames"]
+    assert len(result["x_final"]) == comorph.Run.load(out).problem.layout.size
+    assert comorph.Run.load(out).problem.layout.nodes == (frames - 1) * 3 + 1  # the curve's nodes, not the frames
+
+
+@pytest.mark.parametrize("args, field", [(("--collocation", 99), "--collocation"), (("--collocation", -1), "--collocation")])
+def test_a_bad_collocation_option_is_one_line(args, field, tmp_path):
+    run = subprocess.run([sys.executable, "-m", "comorph", "optimize", *map(str, args), "--out", str(tmp_path / "x")], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and field in run.stderr, run.stderr

@@ -344,6 +344,22 @@ class Spec(_Strict):
         return single
 
 
+def with_transcription(spec: Spec, transcription: Transcription | None = None, collocation: int | None = None) -> Spec:
+    """The spec with every task's `transcription` (and `collocation`) replaced, checked again (a
+    command-line choice over the spec's own, e.g. `comorph optimize --transcription frames`)."""
+    changes = {key: value for key, value in (("transcription", transcription), ("collocation", collocation)) if value is not None}
+    if not changes:
+        return spec
+    if collocation is not None and not (isinstance(collocation, int) and 0 <= collocation <= MAX_COLLOCATION):
+        raise SpecError("--collocation", f"must be a whole number from 0 to {MAX_COLLOCATION} (got {collocation!r})", "give e.g. 3, the default")
+    if spec.tasks is None:
+        changed = spec.model_copy(update={"task": spec.task.model_copy(update=changes)})
+    else:
+        changed = spec.model_copy(update={"tasks": {name: task.model_copy(update=changes) for name, task in spec.tasks.items()}})
+    check_spec(changed)
+    return changed
+
+
 def _format_location(loc: tuple) -> str:
     text = ""
     for part in loc:

@@ -21,6 +21,7 @@ from comorph.record.table import effort_label
 from comorph.run import Run
 from comorph.solve.nlp import NLPResult, OptimizeSolver, nlp_options_for
 from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions, OptimizeResult, StopReason, effort_text
+from comorph.spec import Transcription, load_spec, with_transcription
 
 
 def chosen_mode(mode: EditMode | None, parameter: str | None, delta: float | None) -> EditMode:
@@ -47,7 +48,10 @@ def stop_text(result: OptimizeResult | NLPResult, iterations: int) -> str:
     return f"{text} {result.message}" if result.message else text
 
 # What a run's options are made of (parameter: as written): --resume takes them from the run, so none may be given with it.
-RUN_CHOICES = {"spec_path": "SPEC", "mode": "--mode", "parameter": "--param", "delta": "--delta", "iterations": "--iterations", "rate": "--rate", "strategy": "--strategy", "out": "--out", "from_run": "--from-run", "solver": "--solver", "overwrite": "--overwrite"}
+RUN_CHOICES = {
+    "spec_path": "SPEC", "mode": "--mode", "parameter": "--param", "delta": "--delta", "iterations": "--iterations", "rate": "--rate", "strategy": "--strategy",
+    "out": "--out", "from_run": "--from-run", "solver": "--solver", "overwrite": "--overwrite", "transcription": "--transcription", "collocation": "--collocation",
+}
 
 
 class StopRequest:
@@ -100,6 +104,8 @@ def register(app: typer.Typer) -> None:
         solver: OptimizeSolver = typer.Option(OptimizeSolver.EDIT, "--solver", help="edit: edit steps (Algorithm 1); ipopt: one NLP minimising the peak force (force or motion mode), e.g. to polish a run with --from-run."),
         resume: Path | None = typer.Option(None, "--resume", metavar="RUN", help="Continue a killed or stopped run in place, with its own options, numbering iterations on."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace the run already in --out (deleting that directory first)."),
+        transcription: Transcription | None = typer.Option(None, "--transcription", show_default=False, help="Override the spec's task.transcription: hermite (one continuous curve, the physics at collocation points between frames too) or frames (the paper's: the motion at its frames only)."),
+        collocation: int | None = typer.Option(None, "--collocation", show_default=False, help="Override the spec's task.collocation: collocation points inside every interval (hermite)."),
     ) -> None:
         """Co-optimise design and motion so the task needs less actuator force."""
         warnings.showwarning = show_warning
@@ -115,6 +121,8 @@ def register(app: typer.Typer) -> None:
             elif from_run is not None:
                 if spec_path is not None:
                     fail("give either SPEC or --from-run, not both; --from-run uses the spec of that run")
+                if transcription is not None or collocation is not None:
+                    fail("--transcription and --collocation apply to a new run of a SPEC; --from-run keeps the motion of that run as it is")
                 if out is not None and out.resolve() == from_run.resolve():
                     fail(f"--out: {out} is the run this one continues; give another --out so that run is kept")
                 if out is not None:
@@ -123,7 +131,8 @@ def register(app: typer.Typer) -> None:
             else:
                 if out is not None:
                     check_run_directory(out, overwrite, command_line=True)
-                run = Run.from_spec(spec_path or bundled_spec(), say=console.print)
+                spec = with_transcription(load_spec(spec_path or bundled_spec()), transcription, collocation)
+                run = Run.from_spec(spec, say=console.print)
             options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate, strategy=strategy)
             out = out or new_run_directory(f"{run.spec.name}-{mode.value}")
             problem = run.problem
