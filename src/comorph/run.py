@@ -57,7 +57,8 @@ class Run:
         """A new run of a spec (a `Spec` or the path of its YAML), starting at the initial motion
         (IK at every frame, a smooth curve between them, forces from the dynamics) of the spec's
         design; with the Hermite transcription moved onto every constraint between frames too
-        when it is not there already (solve/restoration.py: one IPOPT solve, design held)."""
+        when it is not there already (solve/restoration.py: Newton QP steps, then if need be one
+        IPOPT solve, design held)."""
         spec = spec if isinstance(spec, Spec) else load_spec(spec)
         problem = problem_from_spec(spec)
         return cls(spec, problem, restore_feasibility(problem, problem.initial_guess(), say=say))
