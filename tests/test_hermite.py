@@ -95,10 +95,29 @@ def test_a_limit_overrun_only_between_frames_is_caught():
     # swing past a joint limit between two frames.
     x[layout.v_index[2, 3]] += 40.0
     joint_limits = next(s for s in problem.inequalities.sets if s.name == "joint_limits")
-    margins = joint_limits.calc(x).reshape(layout.nodes, -1)  # per node: its lower then upper rows
-    at_frames = problem.transcription.frame_of_node >= 0
-    assert margins[at_frames].min() >= 0.0 and margins[~at_frames].min() < -0.01
+    # Rows per Bezier control point of each interval's position (6), each its lower then upper rows;
+    # an interval's first and last control points are the curve at its frames.
+    margins = joint_limits.calc(x).reshape(problem.plan.frames - 1, 6, -1)
+    assert margins[:, [0, -1]].min() >= 0.0 and margins[:, 1:-1].min() < -0.01
     assert " at t = " in problem.tightest_inequality(x)  # the worst row is between frames and says when
+
+
+@pytest.mark.parametrize("derivative, name", [(0, "joint_limits"), (1, "joint_speed"), (2, "joint_acceleration")])
+def test_joint_limit_rows_bound_the_whole_curve(derivative, name):
+    """The Hermite problem bounds a joint's position, speed and acceleration through the Bezier
+    control points of each interval: wherever those rows hold with a margin, the dense curve holds
+    with at least that margin, between collocation points too."""
+    problem = hermite_problem(FOURBAR_ARM)
+    rng = np.random.default_rng(derivative)
+    limits = next(s for s in problem.inequalities.sets if s.name == name)
+    for _ in range(5):
+        x = perturbed_point(problem, rng, scale=0.2)
+        t = np.linspace(problem.plan.times[0], problem.plan.times[-1], 4001)
+        dense = problem.motion_curve(x).evaluate(t)[derivative]
+        lower = np.broadcast_to(limits.lower, (len(t), len(limits.lower)))
+        upper = np.broadcast_to(limits.upper, (len(t), len(limits.upper)))
+        dense_margin = min((dense[:, limits.lower_columns] - lower).min(), (upper - dense[:, limits.upper_columns]).min())
+        assert dense_margin >= limits.calc(x).min() - 1e-9
 
 
 def test_co_design_lowers_the_peak_over_the_dense_curve_too():
@@ -132,11 +151,14 @@ def test_speed_and_actuator_ratings_hold_at_every_node():
     x = problem.initial_guess()
     speed = next(s for s in problem.inequalities.sets if s.name == "joint_speed")
     assert speed.calc(x).min() > 0.0
-    _, qd, _ = problem.motion_curve(x).evaluate(problem.node_times)
-    assert np.allclose(speed.values(x), qd)  # the bounded speed is the curve's
+    times = problem.plan.times
+    _, qd, _ = problem.motion_curve(x).evaluate(times)
+    control = speed.values(x).reshape(len(times) - 1, 5, -1)  # each interval's Bezier control points of the speed
+    assert np.allclose(control[:, 0], qd[:-1]) and np.allclose(control[:, -1], qd[1:])  # the curve's speed at the frames
     x[problem.layout.v_index[3, 1]] = 1.2 * problem.robot.joint_velocity_limit[1]
     labels = [speed.labels[r] for r in np.flatnonzero(speed.calc(x) < 0.0)]
-    assert labels and all(label.startswith("joint2 speed at") for label in labels) and "joint2 speed at frame 3 at its upper bound" in labels
+    assert labels and all(label.startswith("joint2 speed at") for label in labels)
+    assert f"joint2 speed at t = {times[3]:.3f} s (curve hull) at its upper bound" in labels  # frame 3, where it is
 
 
 def test_a_servo_torque_speed_line_bounds_force_and_speed_together():

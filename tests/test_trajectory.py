@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
-from comorph.plan.trajectory import Collocation, QuinticTrajectory, hermite_jerk_weights, hermite_weights
+from comorph.plan.trajectory import Collocation, QuinticTrajectory, bernstein_weights, hermite_jerk_weights, hermite_weights
 
 
 def random_trajectory(rng, frames=6, coordinates=2, uniform=False):
@@ -278,3 +278,22 @@ def test_random_curves_interpolate_their_knots_and_match_finite_differences(step
     for value, knot in ((q, trajectory.q), (qd, trajectory.v), (qdd, trajectory.a)):
         np.testing.assert_allclose(value, knot, rtol=0, atol=1e-12 * (1 + np.abs(knot).max()))
     assert_matches_central_differences(trajectory, times_at_and_around_knots(np.random.default_rng(seed), times, random_count=10))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2), st.floats(0.01, 3.0), st.lists(st.floats(-10, 10), min_size=6, max_size=6))
+def test_bezier_control_points_hold_the_curve_and_meet_it_at_the_ends(derivative, h, knots):
+    """The Bernstein coefficients of an interval's position, velocity or acceleration contain the
+    curve (convex hull) and equal it at both ends."""
+    knots = np.array(knots)
+    control = bernstein_weights(h, derivative) @ knots
+    curve = hermite_weights(np.linspace(0.0, 1.0, 1001), h)[derivative] @ knots
+    size = 1e-9 * (1.0 + np.abs(control).max())
+    assert control.shape == (6 - derivative,)
+    assert control.min() - size <= curve.min() and curve.max() <= control.max() + size
+    assert control[0] == pytest.approx(curve[0], abs=size) and control[-1] == pytest.approx(curve[-1], abs=size)
+
+
+def test_bezier_weights_refuse_a_jerk():
+    with pytest.raises(ValueError, match="derivative"):
+        bernstein_weights(0.1, 3)

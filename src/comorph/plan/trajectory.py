@@ -18,6 +18,7 @@ in the weights' order [q_k, v_k, a_k, q_{k+1}, v_{k+1}, a_{k+1}].
 """
 
 from dataclasses import dataclass
+from math import comb
 from typing import NamedTuple
 
 import numpy as np
@@ -60,6 +61,25 @@ def hermite_weights(s, h) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     folded in): q(t) = w_pos @ knots, qd(t) = w_vel @ knots, qdd(t) = w_acc @ knots. s and h broadcast.
     """
     return _weights(s, h, 0), _weights(s, h, 1), _weights(s, h, 2)
+
+
+def bernstein_weights(h, derivative: int) -> np.ndarray:
+    """(..., 6 - derivative, 6): the Bernstein (Bezier) coefficients of d^derivative q / dt^derivative
+    on an interval of length h (any shape), as weights over its knot variables (as in
+    `hermite_weights`). On the whole interval the derivative lies between its smallest and largest
+    coefficient (the convex-hull property of a Bezier curve), and the first and last coefficients
+    are its values at the interval's ends: bounding the coefficients bounds the curve between
+    collocation points too, not only at them."""
+    if derivative not in (0, 1, 2):
+        raise ValueError(f"derivative: expected 0 (position), 1 (velocity) or 2 (acceleration), got {derivative!r}")
+    h = np.asarray(h, dtype=float)
+    degree = 5 - derivative
+    powers = np.arange(derivative, 6)  # the monomials s^p that survive d^derivative / ds^derivative
+    falling = np.array([np.prod(np.arange(p - derivative + 1, p + 1)) for p in powers], dtype=float)
+    # Monomial coefficients in s (rows s^0 .. s^degree) over the knot variables, with h's scalings.
+    monomial = falling[:, None] * _HERMITE.T[powers] * h[..., None, None] ** (_H_POWER - derivative)
+    binomial = np.array([[comb(i, j) / comb(degree, j) if j <= i else 0.0 for j in range(degree + 1)] for i in range(degree + 1)])
+    return binomial @ monomial
 
 
 def hermite_jerk_weights(s, h) -> np.ndarray:

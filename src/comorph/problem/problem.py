@@ -14,7 +14,7 @@ from comorph.model.actuator_limits import actuator_limits, actuator_rate_limits
 from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.plan.trajectory import QuinticTrajectory
+from comorph.plan.trajectory import QuinticTrajectory, bernstein_weights
 from comorph.problem.contact_sets import StanceContact, SwingClearance
 from comorph.problem.forces import solve_forces
 from comorph.problem.inequalities import (
@@ -185,7 +185,12 @@ class CoDesignProblem(ProblemEvaluation):
         if plan.cyclic:
             equalities.append(CyclicMotion(robot, plan, self.layout))
         self.equalities = StackedSets(tuple(equalities), self.layout.size)
-        inequalities = [JointLimits(robot, self.layout, self.stencil, labels), self.stroke, DesignBounds(robot, self.layout), *fourbar_limits]
+        if self.layout.derivative_knots:  # the joint limits on the whole curve, through its Bezier hull
+            index, weights, hull_labels = self.curve_hull(0)
+            joint_limits = LinearNodeBounds("joint_limits", index, weights, robot.joint_lower, robot.joint_upper, robot.coordinate_names, "position", hull_labels)
+        else:
+            joint_limits = JointLimits(robot, self.layout, self.stencil, labels)
+        inequalities = [joint_limits, self.stroke, DesignBounds(robot, self.layout), *fourbar_limits]
         if self.layout.n_contacts:
             inequalities.append(FrictionPyramid(plan, self.layout, labels))
             if self.layout.derivative_knots:
@@ -217,12 +222,13 @@ class CoDesignProblem(ProblemEvaluation):
         lines, actuator force and torque limits; each only where the spec rates it."""
         robot, layout, stencil = self.robot, self.layout, self.stencil
         sets: list[ConstraintSet] = []
-        for name, weights, limit, quantity in (
-            ("joint_speed", stencil.velocity, robot.joint_velocity_limit, "speed"),
-            ("joint_acceleration", stencil.acceleration, robot.joint_acceleration_limit, "acceleration"),
+        for name, derivative, limit, quantity in (
+            ("joint_speed", 1, robot.joint_velocity_limit, "speed"),
+            ("joint_acceleration", 2, robot.joint_acceleration_limit, "acceleration"),
         ):
-            if np.isfinite(limit).any():
-                sets.append(LinearNodeBounds(name, stencil.index, weights, -limit, limit, robot.coordinate_names, quantity, labels))
+            if np.isfinite(limit).any():  # on the whole curve, through its Bezier hull
+                index, weights, hull_labels = self.curve_hull(derivative)
+                sets.append(LinearNodeBounds(name, index, weights, -limit, limit, robot.coordinate_names, quantity, hull_labels))
         tau = ca.SX.sym("tau", robot.na)
         for limit in actuator_rate_limits(robot):
             sets.append(NodeFunctionBounds(limit.set_name, robot, layout, stencil, labels, limit.expression, tau, limit.lower, limit.upper, limit.element_names, limit.quantity))
@@ -236,6 +242,20 @@ class CoDesignProblem(ProblemEvaluation):
         if np.isfinite(robot.effort_limit).any():
             sets.append(ActuatorForceLimits(robot, layout, robot.effort_limit, labels))
         return sets
+
+    def curve_hull(self, derivative: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """(index (rows, 6, nq), weights (rows, 6), labels): the Bezier control points of the Hermite
+        curve's position (0), velocity (1) or acceleration (2), 6 - derivative per interval, as rows
+        over each interval's knot variables. A joint-space bound on all of them holds on the whole
+        curve (its convex hull), between collocation points too; the first and last of an interval
+        are the curve at its frames."""
+        frames = self.transcription.node_of_frame[:-1]  # frame k's node reads interval k's knot variables
+        index = self.stencil.index[frames]
+        weights = bernstein_weights(np.diff(self.plan.times), derivative)  # (intervals, points, 6)
+        points = weights.shape[1]
+        times = self.plan.times
+        labels = [f"t = {times[k] + i / (points - 1) * (times[k + 1] - times[k]):.3f} s (curve hull)" for k in range(len(frames)) for i in range(points)]
+        return np.repeat(index, points, axis=0), weights.reshape(-1, 6), labels
 
     @property
     def task_problems(self) -> dict[str, CoDesignProblem]:
