@@ -11,6 +11,7 @@ import pytest  # noqa: E402
 
 import comorph  # noqa: E402
 from comorph.examples import bundled_spec  # noqa: E402
+from comorph.spec import Transcription  # noqa: E402
 
 SPECS = Path(__file__).parent / "specs"
 MANIPULATOR = bundled_spec("manipulator_linear")
@@ -43,6 +44,16 @@ def manipulator():
 @pytest.fixture(scope="session")
 def manipulator_x0(manipulator):
     return manipulator.initial_guess()
+
+
+TRANSCRIPTIONS = ["frames", "hermite"]  # comorph.spec.Transcription values, for parametrised tests
+
+
+def problem_in(path, transcription: str, **task):
+    """The problem of a spec with its task's transcription set (and any other task fields)."""
+    spec = comorph.load_spec(path)
+    task = spec.task.model_copy(update={"transcription": Transcription(transcription), **task})
+    return comorph.problem_from_spec(spec.model_copy(update={"task": task}))
 
 
 def random_design(robot, rng):

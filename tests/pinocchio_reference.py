@@ -10,6 +10,11 @@ Actuation is derived from the attachment points placed by Pinocchio's kinematics
 actuators by finite differences of their lengths, four-bars by finite differences of the servo
 angle solved from the loop in the test, rotary servos on their joint.
 
+The motion is checked in the problem's own transcription (`node_motion`): with `frames` (the
+paper's), q at the frames and qd, qdd their finite differences; with `hermite`, q, qd, qdd of the
+problem's quintic curve (`problem.motion_curve`) at every node (frames and collocation points). The
+curve's derivatives are comorph's; the dynamics, kinematics, moment arms and limits are the twin's.
+
 `floating_state` converts comorph's floating-base state (x, y, z, yaw, pitch, roll, joints) to
 Pinocchio's free flyer.
 """
@@ -23,6 +28,36 @@ from comorph.plan.motion_plan import finite_difference_operators
 from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, RotaryActuatorSpec
 
 STEP = 1e-6  # central differences in q
+
+
+def is_hermite(problem) -> bool:
+    """True when the problem's motion is the Hermite curve (v and a are knot variables of x)."""
+    return bool(problem.layout.derivative_knots)
+
+
+def node_motion(problem, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, qd, qdd) at every node of the problem's transcription, each (nodes, nq): the frames with
+    qd, qdd finite differences of q (frames), or the problem's quintic curve at `problem.node_times`
+    (hermite: the frames and the collocation points between them)."""
+    layout, plan = problem.layout, problem.plan
+    if is_hermite(problem):
+        q, qd, qdd = problem.motion_curve(x).evaluate(np.asarray(problem.node_times, dtype=float))
+        return q, qd, qdd
+    q = layout.q(x)
+    D1, D2 = finite_difference_operators(plan.frames, plan.dt, plan.cyclic)
+    return q, D1 @ q, D2 @ q
+
+
+def frame_nodes(problem) -> np.ndarray:
+    """(frames,) the node of every frame: frame k is node k (m + 1) with m collocation points per
+    interval (m = 0 for the frame transcription). Checked against the problem's node times."""
+    plan = problem.plan
+    m = plan.collocation if is_hermite(problem) else 0
+    nodes = np.arange(plan.frames) * (m + 1)
+    times = np.asarray(problem.node_times, dtype=float)
+    assert len(times) == (plan.frames - 1) * (m + 1) + 1 == problem.layout.nodes, (len(times), plan.frames, m)
+    assert np.allclose(times[nodes], plan.times, rtol=0, atol=1e-12), (times[nodes], plan.times)
+    return nodes
 
 
 def parameter_values(spec, design=None) -> dict[str, float]:
@@ -244,15 +279,15 @@ class SpecReference:
     # ---- the equation of motion of a point x ------------------------------------------------------
 
     def equation_of_motion_residual(self, problem, x) -> np.ndarray:
-        """(frames, nv): M qdd + c - R tau - sum_j J_j^T f_j at every frame of x, with qd and qdd from
-        the plan's finite-difference operators, everything else from this reference."""
+        """(nodes, nv): M qdd + c - R tau - sum_j J_j^T f_j at every node of x (`node_motion`: the
+        frames, and with the Hermite curve its collocation points too), everything but the motion
+        from this reference."""
         layout, plan = problem.layout, problem.plan
-        q = layout.q(x)
-        D1, D2 = finite_difference_operators(plan.frames, plan.dt, plan.cyclic)
-        qd, qdd = D1 @ q, D2 @ q
+        q, qd, qdd = node_motion(problem, x)
         tau, forces = layout.tau(x), layout.contact_forces(x)
+        assert tau.shape[0] == q.shape[0] == layout.nodes, (tau.shape, q.shape, layout.nodes)
         residuals = []
-        for i in range(plan.frames):
+        for i in range(len(q)):
             residual = self.inverse_dynamics(q[i], qd[i], qdd[i]) - self.actuation(q[i]) @ tau[i]
             if plan.contact_names:
                 residual -= self.contact_jacobian(q[i], plan.contact_names).T @ forces[i].ravel()
@@ -260,20 +295,21 @@ class SpecReference:
         return np.array(residuals)
 
     def required_forces(self, problem, x) -> np.ndarray:
-        """(frames, na): the actuator forces x's motion needs, R^-1 (M qdd + c) at every frame, for a
-        robot without contacts and with one actuator per joint (its forces follow from its motion)."""
-        layout, plan = problem.layout, problem.plan
-        assert not plan.contact_names and len(self.spec.actuators) == self.nq
-        q = layout.q(x)
-        D1, D2 = finite_difference_operators(plan.frames, plan.dt, plan.cyclic)
-        return np.array([np.linalg.solve(self.actuation(qi), self.inverse_dynamics(qi, vi, ai)) for qi, vi, ai in zip(q, D1 @ q, D2 @ q)])
+        """(nodes, na): the actuator forces x's motion needs, R^-1 (M qdd + c) at every node
+        (`node_motion`), for a robot without contacts and with one actuator per joint (its forces
+        follow from its motion)."""
+        assert not problem.plan.contact_names and len(self.spec.actuators) == self.nq
+        q, qd, qdd = node_motion(problem, x)
+        return np.array([np.linalg.solve(self.actuation(qi), self.inverse_dynamics(qi, vi, ai)) for qi, vi, ai in zip(q, qd, qdd)])
 
     def inequality_violations(self, problem, x) -> dict[str, float]:
         """Worst violation (0 if none) of each kind of inequality at x, from the spec's own limits:
         joint limits (and the base pitch limit), design bounds, linear strokes, four-bar servo ranges
-        and toggle margins, friction pyramids; at every frame."""
+        and toggle margins, friction pyramids, and with the Hermite curve the ratings
+        (`rating_violations`); at every node (`node_motion`: the frames, and with the
+        Hermite curve its collocation points too)."""
         spec, layout = self.spec, problem.layout
-        q = layout.q(x)
+        q = node_motion(problem, x)[0]
         joints = q[:, self.n_base :]
         lower = np.deg2rad([link.joint.lower_deg for link in spec.links])
         upper = np.deg2rad([link.joint.upper_deg for link in spec.links])
@@ -292,9 +328,47 @@ class SpecReference:
                 servos.append(max(np.deg2rad(act.servo_lower_deg) - loop["angle"], loop["angle"] - np.deg2rad(act.servo_upper_deg)))
                 toggles.append(abs(loop["cosine"]) - np.cos(np.deg2rad(act.toggle_margin_deg)))
         worst["strokes"], worst["servo ranges"], worst["toggle margins"] = max(strokes), max(servos), max(toggles)
+        if is_hermite(problem):  # the ratings: the problem bounds them at every node of the curve only
+            worst.update(self.rating_violations(problem, x))
         mu = problem.plan.friction_coefficient
         forces = layout.contact_forces(x)[layout.stance] if layout.n_contacts else np.zeros((0, 3))
         worst["friction"] = max(0.0, (-forces[:, 2]).max(initial=0.0), (np.abs(forces[:, :2]) - mu * forces[:, 2:3]).max(initial=0.0))
+        return worst
+
+
+    def rating_violations(self, problem, x) -> dict[str, float]:
+        """Worst violation (0 if none) of the spec's speed and force ratings at every node of x's
+        curve: joint speed and acceleration limits; an actuator's speed (its coordinate's rate,
+        the twin's moment arms times qd: a linear actuator's length rate, a servo's or a four-bar
+        crank's angular speed) within max_speed or on its servo's torque-speed line
+        |tau| <= stall (1 - |speed| / no_load), and |tau| within max_force or torque_limit."""
+        spec = self.spec
+        q, qd, qdd = node_motion(problem, x)
+        tau = problem.layout.tau(x)
+        def rad(value):
+            return np.inf if value is None else np.deg2rad(value)
+        speed_limit = np.array([rad(link.joint.velocity_limit_deg_s) for link in spec.links])
+        acceleration_limit = np.array([rad(link.joint.acceleration_limit_deg_s2) for link in spec.links])
+        joints = slice(self.n_base, None)
+        worst = {
+            "joint speeds": max(0.0, (np.abs(qd[:, joints]) - speed_limit).max()),
+            "joint accelerations": max(0.0, (np.abs(qdd[:, joints]) - acceleration_limit).max()),
+        }
+        speeds = np.array([self.actuation(qi).T @ vi for qi, vi in zip(q, qd)])  # (nodes, na)
+        speed, torque_speed, force = [0.0], [0.0], [0.0]
+        for k, act in enumerate(spec.actuators):
+            if isinstance(act, LinearActuatorSpec):
+                cap, top_speed = act.max_force, act.max_speed
+            else:
+                cap, top_speed = act.torque_limit, None
+                if act.stall_torque is not None:
+                    no_load = np.deg2rad(act.no_load_speed_deg_s)
+                    torque_speed.append((np.abs(tau[:, k]) - act.stall_torque * (1 - np.abs(speeds[:, k]) / no_load)).max())
+            if top_speed is not None:
+                speed.append((np.abs(speeds[:, k]) - top_speed).max())
+            if cap is not None:
+                force.append((np.abs(tau[:, k]) - cap).max())
+        worst["actuator speeds"], worst["torque-speed lines"], worst["force ratings"] = max(speed), max(torque_speed), max(force)
         return worst
 
 
@@ -344,15 +418,19 @@ def floating_state(q, qd, qdd):
 
 def assert_physical(problem, x, spec=None, limit_tolerance=1e-9, force_tolerance=1e-8) -> SpecReference:
     """Assert that x is a valid point of its robot and plan, checked from the spec alone with the
-    twin, not with the problem's residuals: no spec limit or friction pyramid crossed, every end
-    effector with a target on its (plan-scaled) target and a planned base on its plan at every frame,
-    and the forces balancing the dynamics at every frame. Returns the twin (at x's design)."""
+    twin, not with the problem's residuals: no spec limit or friction pyramid crossed at any node,
+    every end effector with a target on its (plan-scaled) target and a planned base on its plan at
+    every frame, and the forces balancing the dynamics at every node. The nodes are the problem's
+    transcription's (`node_motion`): the frames, or with the Hermite curve the frames and the
+    collocation points between them. Returns the twin (at x's design)."""
     spec = spec if spec is not None else problem.robot.spec
     layout, plan = problem.layout, problem.plan
     reference = SpecReference(spec, layout.design(x))
     violations = reference.inequality_violations(problem, x)
     assert max(violations.values()) <= limit_tolerance, violations
-    q, kappa = layout.q(x), layout.kappa(x)
+    q = node_motion(problem, x)[0][frame_nodes(problem)]  # (frames, nq): the curve at the frames
+    assert np.allclose(q, layout.q(x), rtol=0, atol=1e-9)  # a curve through its knots
+    kappa = layout.kappa(x)
     effectors = {ee.name: ee for ee in spec.end_effectors}
     names = list(plan.targets)
     for i in range(plan.frames):
@@ -362,8 +440,9 @@ def assert_physical(problem, x, spec=None, limit_tolerance=1e-9, force_tolerance
     if reference.floating and not spec.base.optimize_trajectory:
         assert np.allclose(q[:, :3], kappa * plan.base_position, rtol=0, atol=1e-9)
         assert np.allclose(q[:, 3:6], plan.base_orientation, rtol=0, atol=1e-9)
-    # The forces balance the dynamics at every frame.
+    # The forces balance the dynamics at every node.
     scale = 1.0 + max(np.abs(layout.tau(x)).max(), np.abs(layout.contact_forces(x)).max(initial=0.0))
     residual = reference.equation_of_motion_residual(problem, x)
+    assert len(residual) == layout.nodes
     assert np.abs(residual).max() <= force_tolerance * scale, np.abs(residual).max()
     return reference

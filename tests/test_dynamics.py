@@ -13,8 +13,8 @@ import yaml
 import comorph
 from comorph.examples import bundled_spec
 from comorph.model.robot import build_robot
-from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, random_design
-from pinocchio_reference import SpecReference, floating_state
+from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, TRANSCRIPTIONS, problem_in, random_design
+from pinocchio_reference import SpecReference, assert_physical, floating_state, frame_nodes
 
 # One spec per distinct robot: slow.yaml and both.yaml repeat the robots of fast.yaml and rolling.yaml.
 ROBOTS = {
@@ -188,3 +188,53 @@ def test_total_mass_of_the_manipulator_counts_links_and_payload(manipulator):
     expected = 1000 * 0.04 * 0.04 * 1.0 + 5.0
     assert robot.total_mass(robot.design_values) == pytest.approx(expected, rel=1e-12)
     assert SpecReference(robot.spec).total_mass == pytest.approx(expected, rel=1e-12)
+
+
+# ---- the twin checks the motion in the problem's own transcription ----------------------------
+
+TWIN_ARMS = {"manipulator": MANIPULATOR, "fourbar_arm": FOURBAR_ARM, "mixed_arm": MIXED_ARM}
+
+
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
+@pytest.mark.parametrize("path", list(TWIN_ARMS.values()), ids=list(TWIN_ARMS))
+def test_the_twin_checks_the_dynamics_at_every_node_of_the_problems_transcription(path, transcription):
+    """The twin's equation of motion has a row per node (frames, plus the collocation points with
+    the Hermite curve); one actuator force 1 N off at node 1 (frame 1, or a collocation point inside
+    the first interval) shows at that node only, and assert_physical refuses it."""
+    problem = problem_in(path, transcription)
+    layout, m = problem.layout, problem.plan.collocation if transcription == "hermite" else 0
+    assert layout.nodes == (problem.plan.frames - 1) * (m + 1) + 1
+    assert list(frame_nodes(problem)) == [k * (m + 1) for k in range(problem.plan.frames)]
+    x = problem.initial_guess()
+    reference = assert_physical(problem, x)  # the start is valid at every node
+    residual = reference.equation_of_motion_residual(problem, x)
+    assert residual.shape == (layout.nodes, reference.nq)
+    off = x.copy()
+    off[layout.tau_index[1, 0]] += 1.0
+    changed = np.abs(reference.equation_of_motion_residual(problem, off) - residual).max(axis=1)
+    # The change is the actuator's moment arm times 1 N: a moment arm of these arms is >= 3 mm.
+    assert np.flatnonzero(changed > 1e-3).tolist() == [1] and changed.max() == pytest.approx(changed[1])
+    with pytest.raises(AssertionError):
+        assert_physical(problem, off)
+
+
+def test_the_twin_reads_the_hermite_curve_between_frames():
+    """A knot velocity moves the curve over the two intervals around its frame, not the frames'
+    positions: the twin's dynamics change at exactly those nodes, its joint limit is overrun between
+    frames only, and the joint's speed rating (180 deg/s, checked at every node of the curve) too."""
+    problem = problem_in(MANIPULATOR, "hermite")
+    layout, m = problem.layout, problem.plan.collocation
+    x = problem.initial_guess()
+    reference = SpecReference(problem.robot.spec, layout.design(x))
+    assert max(reference.inequality_violations(problem, x).values()) == 0.0
+    fast = x.copy()
+    fast[layout.v_index[2, 3]] += 40.0  # rad/s, the last joint at frame 2
+    changed = np.abs(reference.equation_of_motion_residual(problem, fast) - reference.equation_of_motion_residual(problem, x)).max(axis=1)
+    assert np.flatnonzero(changed > 1e-9).tolist() == list(range((m + 1) + 1, 3 * (m + 1)))  # inside intervals 1 and 2, and frame 2
+    violations = reference.inequality_violations(problem, fast)
+    assert violations["joint limits"] > 0.01 and violations["joint speeds"] >= abs(fast[layout.v_index[2, 3]]) - np.pi - 1e-9 > 36.0
+    frames = problem.layout.q(fast)[:, 3]  # the frames themselves stay inside the joint's limits
+    assert np.all((np.deg2rad(-170) <= frames) & (frames <= np.deg2rad(170)))
+    # The frame transcription has no ratings (the paper's problem leaves them out).
+    frames_problem = problem_in(MANIPULATOR, "frames")
+    assert "joint speeds" not in reference.inequality_violations(frames_problem, frames_problem.initial_guess())
