@@ -49,11 +49,16 @@ def manipulator_x0(manipulator):
 TRANSCRIPTIONS = ["frames", "hermite"]  # comorph.spec.Transcription values, for parametrised tests
 
 
-def problem_in(path, transcription: str, **task):
-    """The problem of a spec with its task's transcription set (and any other task fields)."""
-    spec = comorph.load_spec(path)
+def in_transcription(spec, transcription: str, **task):
+    """A spec (a Spec, or a path to one) with its task's transcription set (and any other task fields)."""
+    spec = comorph.load_spec(spec) if isinstance(spec, (str, Path)) else spec
     task = spec.task.model_copy(update={"transcription": Transcription(transcription), **task})
-    return comorph.problem_from_spec(spec.model_copy(update={"task": task}))
+    return spec.model_copy(update={"task": task})
+
+
+def problem_in(spec, transcription: str, **task):
+    """The problem of a spec (a Spec, or a path to one) in the given transcription."""
+    return comorph.problem_from_spec(in_transcription(spec, transcription, **task))
 
 
 def random_design(robot, rng):

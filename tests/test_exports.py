@@ -36,9 +36,8 @@ from comorph.export.mjcf_export import (
 )
 from comorph.export.mujoco_state import MujocoCoordinates, angular_rate_map
 from comorph.export.urdf_export import COMORPH_NAMESPACE, motion_ratings, urdf_text
-from comorph.plan.motion_plan import finite_difference_operators
 from conftest import FOURBAR_ARM, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, random_design
-from pinocchio_reference import SpecReference, floating_state
+from pinocchio_reference import SpecReference, floating_state, is_hermite, node_motion
 
 
 @pytest.fixture(scope="module")
@@ -269,14 +268,16 @@ def test_exports_of_an_optimised_design(manipulator, optimised_manipulator):
 def test_urdf_ratings_are_the_peak_joint_torque_and_speed_of_the_motion(manipulator, optimised_manipulator):
     robot, x = manipulator.robot, optimised_manipulator
     ratings = motion_ratings(manipulator, x)
-    q = manipulator.layout.q(x)
     # The joint torques the actuators exert balance the dynamics (no contacts on the arm): the peak
-    # joint torque is that of M qdd + c, from the spec-built Pinocchio twin at the frames.
+    # joint torque is that of M qdd + c, from the spec-built Pinocchio twin at every node of the
+    # problem's transcription (the frames with finite differences, or the Hermite curve's nodes).
     reference = SpecReference(robot.spec, manipulator.layout.design(x))
-    D1, D2 = finite_difference_operators(manipulator.plan.frames, manipulator.plan.dt)
-    torque = np.array([reference.inverse_dynamics(qi, vi, ai) for qi, vi, ai in zip(q, D1 @ q, D2 @ q)])
+    q, qd, qdd = node_motion(manipulator, x)
+    torque = np.array([reference.inverse_dynamics(qi, vi, ai) for qi, vi, ai in zip(q, qd, qdd)])
     assert np.allclose(ratings.effort, np.abs(torque).max(axis=0), rtol=1e-8)
-    assert np.allclose(ratings.velocity, np.abs(np.gradient(q, manipulator.plan.dt, axis=0, edge_order=2)).max(axis=0), rtol=1e-12)
+    assert np.allclose(ratings.velocity, np.abs(qd).max(axis=0), rtol=1e-12)
+    if not is_hermite(manipulator):  # the paper's velocities: second-order differences of the frames
+        assert np.allclose(qd, np.gradient(manipulator.layout.q(x), manipulator.plan.dt, axis=0, edge_order=2), rtol=1e-12, atol=1e-12)  # round-off
     limits = ET.fromstring(urdf_text(robot, manipulator.layout.design(x), ratings)).findall("joint/limit")
     assert [float(limit.get("effort")) for limit in limits] == pytest.approx(ratings.effort, rel=1e-15)
 
@@ -394,6 +395,10 @@ def floating_manipulator():
     data["base"] = {"name": "base", "type": "floating", "length": 0.2, "width": 0.2, "height": 0.1, "mass": 5.0}
     data["payloads"].append({"name": "ballast", "link": "base", "anchor": "start", "offset": [0.05, -0.02, 0.03], "mass": 1.5})
     data["task"]["base_position"] = [[0.0, 0.0, 0.5]] * data["task"]["frames"]
+    # The hand's targets lifted with the base: the arm makes the bundled arm's poses, which keep
+    # every linear actuator off its dead centre (below the base, actuator1 crosses it at frame 4,
+    # which the Hermite transcription's moment-arm bounds refuse).
+    data["task"]["targets"]["hand"] = [[x, y, z + 0.5] for x, y, z in data["task"]["targets"]["hand"]]
     return comorph.problem_from_spec(comorph.parse_spec(data))
 
 

@@ -13,9 +13,21 @@ from comorph.examples import bundled_spec
 from comorph.solve.edit_step import Linearization, solve_edit_step
 from comorph.solve.nlp import symbolic_constraints
 from comorph.solve.strategies import ForceDriven
+from conftest import problem_in
 
 # The arms (the legged examples' finite differences take seconds per iteration, see benchmarks/).
 ARMS = ["manipulator_linear", "fourbar_arm"]
+
+
+def paper_problem(spec):
+    """The problem of a spec (a path or a Spec) in the paper's frame transcription, whatever the
+    spec's default: the paper's pipeline (finite differences over q at the frames) is defined on it only."""
+    return problem_in(spec, "frames")
+
+
+def test_the_paper_pipeline_refuses_the_hermite_transcription():
+    with pytest.raises(comorph.ComorphError, match="paper's transcription"):
+        PaperPipeline(problem_in(bundled_spec("manipulator_linear"), "hermite"))
 
 
 def small_biped_spec() -> dict:
@@ -50,7 +62,7 @@ def small_biped_spec() -> dict:
 
 @pytest.fixture(scope="module", params=ARMS)
 def arm(request):
-    problem = comorph.problem_from_spec(comorph.load_spec(bundled_spec(request.param)))
+    problem = paper_problem(bundled_spec(request.param))
     x0 = problem.initial_guess()
     pipeline = PaperPipeline(problem)
     return problem, x0, pipeline, pipeline.gradient_jacobians(x0)
@@ -77,9 +89,10 @@ def test_finite_difference_D_matches_the_exact_hessian_on_the_manifold(arm):
         assert np.abs(d - exact).max() <= 1e-8 * np.abs(exact).max(), objective.name
 
 
-def test_finite_difference_D_matches_the_exact_hessian_off_the_manifold(manipulator):
+def test_finite_difference_D_matches_the_exact_hessian_off_the_manifold():
     """Off the manifold D_h != 2 J^T J; rounding in w ~ 1 over the steps' product costs digits
     (measured 1e-7 of the largest entry)."""
+    manipulator = paper_problem(bundled_spec("manipulator_linear"))
     pipeline = PaperPipeline(manipulator)
     x = manipulator.initial_guess() + np.random.default_rng(3).normal(scale=1e-3, size=manipulator.layout.size)
     for objective, d, exact in zip(pipeline.objectives, pipeline.gradient_jacobians(x), exact_hessians(manipulator, pipeline, x)):
@@ -171,24 +184,24 @@ def check_batched_against_reference(problem) -> None:
 
 @pytest.mark.parametrize("example", ARMS)
 def test_batched_finite_differences_reproduce_the_reference_loop_on_the_arms(example):
-    check_batched_against_reference(comorph.problem_from_spec(comorph.load_spec(bundled_spec(example))))
+    check_batched_against_reference(paper_problem(bundled_spec(example)))
 
 
 def test_batched_finite_differences_reproduce_the_reference_loop_with_contacts_base_and_cycle():
     """Contact forces (zero in swing), the floating base and the cyclic rows, on a small biped."""
-    check_batched_against_reference(comorph.problem_from_spec(comorph.parse_spec(small_biped_spec())))
+    check_batched_against_reference(paper_problem(comorph.parse_spec(small_biped_spec())))
 
 
 @pytest.mark.slow
 def test_batched_finite_differences_reproduce_the_reference_loop_on_the_servo_quadruped():
     """The bundled legged example (the reference loop takes about a minute here)."""
-    check_batched_against_reference(comorph.problem_from_spec(comorph.load_spec(bundled_spec("quadruped_servo"))))
+    check_batched_against_reference(paper_problem(bundled_spec("quadruped_servo")))
 
 
 def test_batched_finite_differences_honour_unequal_steps():
     """With a gradient step unlike the Hessian step, the pairs (j, k) and (k, j) are different
     points: each is evaluated, and the result still matches the reference loop."""
-    problem = comorph.problem_from_spec(comorph.load_spec(bundled_spec("fourbar_arm")))
+    problem = paper_problem(bundled_spec("fourbar_arm"))
     x0 = problem.initial_guess()
     options = PaperOptions(gradient_step=2e-6)
     batched = PaperPipeline(problem, options).gradient_jacobians(x0)

@@ -278,10 +278,17 @@ def test_critical_actuator_profiles_are_the_recorded_forces(runs):
         figure = critical_actuator_figure([force, motion], spec, critical)
         lines = [line for line in figure.axes[0].get_lines() if line.get_label().startswith(("initial", "design", "motion"))]
         k = force["actuators"].index(critical)
-        expected = [np.array(p["tau"])[:, k] for p in (force["initial"], force["final"], motion["final"])]
+        points = (force["initial"], force["final"], motion["final"])
         assert len(lines) == 3
-        for line, tau in zip(lines, expected):
-            assert np.array_equal(line.get_xdata(), force["times"]) and np.array_equal(line.get_ydata(), tau)
+        for line, point in zip(lines, points):
+            # Per frame (frame transcription), or at every node when the run has collocation points
+            # between its frames (Hermite): the forces the peak is taken over.
+            times, tau = (point["nodes"]["times"], point["nodes"]["tau"]) if "nodes" in point else (force["times"], point["tau"])
+            assert np.array_equal(line.get_xdata(), times) and np.array_equal(line.get_ydata(), np.array(tau)[:, k])
+            if "nodes" in point:  # the frames are among the nodes, with the per-frame forces
+                frames = [int(np.argmin(np.abs(np.array(times) - t))) for t in force["times"]]
+                assert np.allclose(np.array(times)[frames], force["times"], rtol=0, atol=1e-12)  # float round-off only
+                assert np.array_equal(np.array(tau)[frames], point["tau"])
 
 
 def test_write_run_report_writes_into_the_run_directory(runs):
