@@ -13,6 +13,7 @@ import comorph
 from comorph import EditMode, OptimizeOptions, SpecError, optimize
 from comorph.examples import bundled_spec
 from comorph.model.fourbar import plane_basis
+from conftest import TRANSCRIPTIONS, problem_in
 from pinocchio_reference import assert_physical
 
 FOURBAR = bundled_spec("fourbar_arm")
@@ -159,8 +160,11 @@ def branch_and_closure(robot, x_design, q_frames):
     return worst, branches
 
 
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
 @pytest.mark.parametrize("mode", [EditMode.FORCE, EditMode.MOTION])
-def test_every_returned_result_keeps_the_loop_closed_on_its_branch(arm, arm_x0, mode):
+def test_every_returned_result_keeps_the_loop_closed_on_its_branch(mode, transcription):
+    arm = problem_in(FOURBAR, transcription)
+    arm_x0 = arm.initial_guess()
     checked = []
 
     def check(record, x):
@@ -171,7 +175,8 @@ def test_every_returned_result_keeps_the_loop_closed_on_its_branch(arm, arm_x0, 
         actuator = arm.robot.actuators[0]
         assert np.all(servo >= actuator.servo_lower - 1e-9) and np.all(servo <= actuator.servo_upper + 1e-9)
         # From the spec alone: servo ranges and toggle margins from the loop solved in the test, and the
-        # dynamics balanced through h = d(servo angle)/dq by finite differences of that loop.
+        # dynamics balanced through h = d(servo angle)/dq by finite differences of that loop, at
+        # every node (with the Hermite curve, between the frames too, and the servo's ratings).
         assert_physical(arm, x)
         checked.append(record.iteration)
 

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-import comorph
 from comorph import EditMode, OptimizeOptions
 from comorph.errors import ComorphError
 from comorph.examples import bundled_specs
@@ -11,6 +10,7 @@ from comorph.solve.edit_step import Linearization
 from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.optimize import optimize_minimax
 from comorph.solve.retraction import retract
+from conftest import TRANSCRIPTIONS, problem_in
 from test_optimize import independent_check
 
 # The arms: a minimax step on the quadrupeds takes 0.1-2 s (see benchmarks/RESULTS.md).
@@ -18,9 +18,10 @@ SPECS = [p for p in bundled_specs() if p.parent.name in ("manipulator_linear", "
 IDS = [p.parent.name for p in SPECS]
 
 
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
 @pytest.mark.parametrize("spec_path", SPECS, ids=IDS)
-def test_one_step_brings_every_force_within_the_band_to_first_order(spec_path):
-    problem = comorph.problem_from_spec(comorph.load_spec(spec_path))
+def test_one_step_brings_every_force_within_the_band_to_first_order(spec_path, transcription):
+    problem = problem_in(spec_path, transcription)
     x0 = problem.initial_guess()
     peak = problem.peak_actuator_force(x0)
     lin = Linearization.at(problem, x0)
@@ -36,15 +37,16 @@ def test_one_step_brings_every_force_within_the_band_to_first_order(spec_path):
     assert problem.peak_actuator_force(x1) <= band + 1e-3 * peak
 
 
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
 @pytest.mark.parametrize("spec_path", SPECS, ids=IDS)
-def test_every_accepted_iteration_is_valid_and_the_peak_falls_monotonically(spec_path):
-    problem = comorph.problem_from_spec(comorph.load_spec(spec_path))
+def test_every_accepted_iteration_is_valid_and_the_peak_falls_monotonically(spec_path, transcription):
+    problem = problem_in(spec_path, transcription)
     x0 = problem.initial_guess()
     accepted = []
     result = optimize_minimax(problem, x0, OptimizeOptions(iterations=20), on_iteration=lambda record, x: accepted.append(x.copy()))
     assert len(accepted) == len(result.history) > 0
     for x in accepted:
-        independent_check(spec_path, x)
+        independent_check(spec_path, x, transcription)  # at every node of its transcription
     peaks = [problem.peak_actuator_force(x0)] + [record.peak_actuator_force for record in result.history]
     assert all(later < earlier for earlier, later in zip(peaks, peaks[1:]))
 

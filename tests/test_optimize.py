@@ -9,33 +9,36 @@ import pytest
 
 import comorph
 from comorph import EditMode, ForceStrategy, OptimizeOptions, StopReason, optimize
-from conftest import MANIPULATOR, MIXED_ARM, SPATIAL_ARM
+from conftest import MANIPULATOR, MIXED_ARM, SPATIAL_ARM, TRANSCRIPTIONS, in_transcription, problem_in
 from pinocchio_reference import SpecReference, assert_physical
 
 optimize_module = importlib.import_module("comorph.solve.optimize")  # `comorph.solve.optimize` is the function
 
 
 @cache
-def layout_of(spec_path):
-    """The problem of a spec, used only to read x (its variable layout) and the plan's frames and dt."""
-    return comorph.problem_from_spec(comorph.load_spec(spec_path))
-
-
-def independent_check(spec_path, x):
-    """Check x from the spec alone (pinocchio_reference.assert_physical): every inequality from the
-    spec's limits (joint limits, design bounds, strokes, servo ranges, toggle margins), the hand on
-    its target at every frame, and the forces balancing the dynamics at every frame (Pinocchio's
-    RNEA of the spec-built twin equals the actuation of x's forces through moment arms from the
-    spec's attachment points)."""
+def layout_of(spec_path, transcription=None):
+    """The problem of a spec (in its own transcription, or the one given), used only to read x (its
+    variable layout, its nodes and its motion curve) and the plan's frames and dt."""
     spec = comorph.load_spec(spec_path)
-    problem = layout_of(spec_path)
+    return comorph.problem_from_spec(spec if transcription is None else in_transcription(spec, transcription))
+
+
+def independent_check(spec_path, x, transcription=None):
+    """Check x from the spec alone (pinocchio_reference.assert_physical): every inequality from the
+    spec's limits (joint limits, design bounds, strokes, servo ranges, toggle margins; with the
+    Hermite curve the speed and force ratings too), the hand on its target at every frame, and the
+    forces balancing the dynamics at every node (Pinocchio's RNEA of the spec-built twin equals the
+    actuation of x's forces through moment arms from the spec's attachment points)."""
+    spec = comorph.load_spec(spec_path)
+    problem = layout_of(spec_path, transcription)
     assert all(np.array_equal(problem.plan.targets[name], targets) for name, targets in spec.task.targets.items())
     return assert_physical(problem, x, spec)
 
 
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
 @pytest.mark.parametrize("spec_path", [MANIPULATOR, SPATIAL_ARM, MIXED_ARM], ids=["manipulator", "spatial_arm", "mixed_arm"])
-def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path):
-    problem = comorph.problem_from_spec(comorph.load_spec(spec_path))
+def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path, transcription):
+    problem = problem_in(spec_path, transcription)
     x0 = problem.initial_guess()
     accepted = []
     result = optimize(problem, x0, OptimizeOptions(iterations=25), on_iteration=lambda record, x: accepted.append((record, x.copy())))
@@ -43,9 +46,10 @@ def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path):
     names = list(comorph.load_spec(spec_path).parameters)
     peaks = []
     for record, x in accepted:
-        reference = independent_check(spec_path, x)
+        reference = independent_check(spec_path, x, transcription)
         # One actuator per joint: the forces follow from the motion. The record's peak is the peak of
-        # the forces the twin's dynamics need, at the frame and actuator it names.
+        # the forces the twin's dynamics need, at the node (the frame, with the frame transcription)
+        # and actuator it names.
         needed = np.abs(reference.required_forces(problem, x))
         assert record.peak_actuator_force == pytest.approx(needed.max(), rel=1e-8)
         actuator = [a.name for a in reference.spec.actuators].index(record.peak_actuator)
@@ -53,6 +57,7 @@ def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path):
         assert record.design == pytest.approx(dict(zip(names, x[: len(names)])), rel=0, abs=0)
         peaks.append(needed.max())
     initial = np.abs(SpecReference(comorph.load_spec(spec_path)).required_forces(problem, x0)).max()
+    assert len(needed) == problem.layout.nodes  # every node: the collocation points too, with the Hermite curve
     assert peaks[-1] < initial and all(b < a for a, b in zip([initial, *peaks], peaks))
 
 
