@@ -212,8 +212,9 @@ def test_the_twin_checks_the_dynamics_at_every_node_of_the_problems_transcriptio
     off = x.copy()
     off[layout.tau_index[1, 0]] += 1.0
     changed = np.abs(reference.equation_of_motion_residual(problem, off) - residual).max(axis=1)
-    # The change is the actuator's moment arm times 1 N: a moment arm of these arms is >= 3 mm.
-    assert np.flatnonzero(changed > 1e-3).tolist() == [1] and changed.max() == pytest.approx(changed[1])
+    # Every other node is computed from the same numbers, so unchanged exactly; node 1 changes by
+    # the actuator's moment-arm column times 1 N (0.097 to 1.3 measured on these arms).
+    assert np.flatnonzero(changed).tolist() == [1] and changed[1] > 0.05
     with pytest.raises(AssertionError):
         assert_physical(problem, off)
 
