@@ -13,7 +13,7 @@ import yaml
 import comorph
 from comorph.examples import bundled_spec
 from comorph.model.robot import build_robot
-from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, TRANSCRIPTIONS, problem_in, random_design
+from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, TRANSCRIPTIONS, perturbed_point, problem_in, random_design
 from pinocchio_reference import SpecReference, assert_physical, floating_state, frame_nodes
 
 # One spec per distinct robot: slow.yaml and both.yaml repeat the robots of fast.yaml and rolling.yaml.
@@ -217,6 +217,25 @@ def test_the_twin_checks_the_dynamics_at_every_node_of_the_problems_transcriptio
     assert np.flatnonzero(changed).tolist() == [1] and changed[1] > 0.05
     with pytest.raises(AssertionError):
         assert_physical(problem, off)
+
+
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
+@pytest.mark.parametrize("path", [MIXED_ARM, QUADRUPED_SERVO], ids=["mixed_arm", "quadruped_servo"])
+def test_the_twins_equation_of_motion_is_the_problems_at_a_generic_point(path, transcription):
+    """Off the manifold (every residual nonzero), node by node, the twin's M qdd + c - R tau - J^T f
+    from the spec equals the problem's own equation-of-motion rows: a floating base with contacts
+    and the three kinds of actuators, in either transcription."""
+    problem = problem_in(path, transcription, collocation=2)
+    layout = problem.layout
+    x = perturbed_point(problem, np.random.default_rng(1), scale=0.02)
+    if layout.derivative_knots:  # the knot velocities too, so the curve is not the spline of the frames
+        x[layout.v_index] += np.random.default_rng(2).normal(scale=0.1, size=layout.v_index.shape)
+    twin = SpecReference(problem.robot.spec, layout.design(x)).equation_of_motion_residual(problem, x)
+    own = problem.equation_of_motion.calc(x).reshape(layout.nodes, -1)
+    assert np.abs(own).max(axis=1).min() > 1e-3  # generic: every node has a row far from zero
+    # The twin's moment arms and contact Jacobians are central differences (step 1e-6): ~1e-9 measured.
+    scale = 1.0 + max(np.abs(layout.tau(x)).max(), np.abs(layout.contact_forces(x)).max(initial=0.0))
+    assert np.abs(twin - own).max() <= 1e-8 * scale
 
 
 def test_the_twin_reads_the_hermite_curve_between_frames():
