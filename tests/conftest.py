@@ -11,6 +11,7 @@ import pytest  # noqa: E402
 
 import comorph  # noqa: E402
 from comorph.examples import bundled_spec  # noqa: E402
+from comorph.spec import Transcription  # noqa: E402
 
 SPECS = Path(__file__).parent / "specs"
 MANIPULATOR = bundled_spec("manipulator_linear")
@@ -43,6 +44,21 @@ def manipulator():
 @pytest.fixture(scope="session")
 def manipulator_x0(manipulator):
     return manipulator.initial_guess()
+
+
+TRANSCRIPTIONS = ["frames", "hermite"]  # comorph.spec.Transcription values, for parametrised tests
+
+
+def in_transcription(spec, transcription: str, **task):
+    """A spec (a Spec, or a path to one) with its task's transcription set (and any other task fields)."""
+    spec = comorph.load_spec(spec) if isinstance(spec, (str, Path)) else spec
+    task = spec.task.model_copy(update={"transcription": Transcription(transcription), **task})
+    return spec.model_copy(update={"task": task})
+
+
+def problem_in(spec, transcription: str, **task):
+    """The problem of a spec (a Spec, or a path to one) in the given transcription."""
+    return comorph.problem_from_spec(in_transcription(spec, transcription, **task))
 
 
 def random_design(robot, rng):

@@ -13,8 +13,8 @@ import yaml
 import comorph
 from comorph.examples import bundled_spec
 from comorph.model.robot import build_robot
-from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, random_design
-from pinocchio_reference import SpecReference, floating_state
+from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, TRANSCRIPTIONS, perturbed_point, problem_in, random_design
+from pinocchio_reference import SpecReference, assert_physical, floating_state, frame_nodes
 
 # One spec per distinct robot: slow.yaml and both.yaml repeat the robots of fast.yaml and rolling.yaml.
 ROBOTS = {
@@ -188,3 +188,73 @@ def test_total_mass_of_the_manipulator_counts_links_and_payload(manipulator):
     expected = 1000 * 0.04 * 0.04 * 1.0 + 5.0
     assert robot.total_mass(robot.design_values) == pytest.approx(expected, rel=1e-12)
     assert SpecReference(robot.spec).total_mass == pytest.approx(expected, rel=1e-12)
+
+
+# ---- the twin checks the motion in the problem's own transcription ----------------------------
+
+TWIN_ARMS = {"manipulator": MANIPULATOR, "fourbar_arm": FOURBAR_ARM, "mixed_arm": MIXED_ARM}
+
+
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
+@pytest.mark.parametrize("path", list(TWIN_ARMS.values()), ids=list(TWIN_ARMS))
+def test_the_twin_checks_the_dynamics_at_every_node_of_the_problems_transcription(path, transcription):
+    """The twin's equation of motion has a row per node (frames, plus the collocation points with
+    the Hermite curve); one actuator force 1 N off at node 1 (frame 1, or a collocation point inside
+    the first interval) shows at that node only, and assert_physical refuses it."""
+    problem = problem_in(path, transcription)
+    layout, m = problem.layout, problem.plan.collocation if transcription == "hermite" else 0
+    assert layout.nodes == (problem.plan.frames - 1) * (m + 1) + 1
+    assert list(frame_nodes(problem)) == [k * (m + 1) for k in range(problem.plan.frames)]
+    x = problem.initial_guess()
+    reference = assert_physical(problem, x)  # the start is valid at every node
+    residual = reference.equation_of_motion_residual(problem, x)
+    assert residual.shape == (layout.nodes, reference.nq)
+    off = x.copy()
+    off[layout.tau_index[1, 0]] += 1.0
+    changed = np.abs(reference.equation_of_motion_residual(problem, off) - residual).max(axis=1)
+    # Every other node is computed from the same numbers, so unchanged exactly; node 1 changes by
+    # the actuator's moment-arm column times 1 N (0.097 to 1.3 measured on these arms).
+    assert np.flatnonzero(changed).tolist() == [1] and changed[1] > 0.05
+    with pytest.raises(AssertionError):
+        assert_physical(problem, off)
+
+
+@pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
+@pytest.mark.parametrize("path", [MIXED_ARM, QUADRUPED_SERVO], ids=["mixed_arm", "quadruped_servo"])
+def test_the_twins_equation_of_motion_is_the_problems_at_a_generic_point(path, transcription):
+    """Off the manifold (every residual nonzero), node by node, the twin's M qdd + c - R tau - J^T f
+    from the spec equals the problem's own equation-of-motion rows: a floating base with contacts
+    and the three kinds of actuators, in either transcription."""
+    problem = problem_in(path, transcription, collocation=2)
+    layout = problem.layout
+    x = perturbed_point(problem, np.random.default_rng(1), scale=0.02)
+    if layout.derivative_knots:  # the knot velocities too, so the curve is not the spline of the frames
+        x[layout.v_index] += np.random.default_rng(2).normal(scale=0.1, size=layout.v_index.shape)
+    twin = SpecReference(problem.robot.spec, layout.design(x)).equation_of_motion_residual(problem, x)
+    own = problem.equation_of_motion.calc(x).reshape(layout.nodes, -1)
+    assert np.abs(own).max(axis=1).min() > 1e-3  # generic: every node has a row far from zero
+    # The twin's moment arms and contact Jacobians are central differences (step 1e-6): ~1e-9 measured.
+    scale = 1.0 + max(np.abs(layout.tau(x)).max(), np.abs(layout.contact_forces(x)).max(initial=0.0))
+    assert np.abs(twin - own).max() <= 1e-8 * scale
+
+
+def test_the_twin_reads_the_hermite_curve_between_frames():
+    """A knot velocity moves the curve over the two intervals around its frame, not the frames'
+    positions: the twin's dynamics change at exactly those nodes, its joint limit is overrun between
+    frames only, and the joint's speed rating (180 deg/s, checked at every node of the curve) too."""
+    problem = problem_in(MANIPULATOR, "hermite")
+    layout, m = problem.layout, problem.plan.collocation
+    x = problem.initial_guess()
+    reference = SpecReference(problem.robot.spec, layout.design(x))
+    assert max(reference.inequality_violations(problem, x).values()) == 0.0
+    fast = x.copy()
+    fast[layout.v_index[2, 3]] += 40.0  # rad/s, the last joint at frame 2
+    changed = np.abs(reference.equation_of_motion_residual(problem, fast) - reference.equation_of_motion_residual(problem, x)).max(axis=1)
+    assert np.flatnonzero(changed > 1e-9).tolist() == list(range((m + 1) + 1, 3 * (m + 1)))  # inside intervals 1 and 2, and frame 2
+    violations = reference.inequality_violations(problem, fast)
+    assert violations["joint limits"] > 0.01 and violations["joint speeds"] >= abs(fast[layout.v_index[2, 3]]) - np.pi - 1e-9 > 36.0
+    frames = problem.layout.q(fast)[:, 3]  # the frames themselves stay inside the joint's limits
+    assert np.all((np.deg2rad(-170) <= frames) & (frames <= np.deg2rad(170)))
+    # The frame transcription has no ratings (the paper's problem leaves them out).
+    frames_problem = problem_in(MANIPULATOR, "frames")
+    assert "joint speeds" not in reference.inequality_violations(frames_problem, frames_problem.initial_guess())
