@@ -30,6 +30,13 @@ import comorph  # noqa: E402
 BENCHMARKS = Path(__file__).resolve().parent
 
 
+def paper_spec(path) -> comorph.Spec:
+    """A spec in the paper's transcription (the motion at its frames only, finite differences
+    between them), whatever its own: the paper's tables and the measurements made beside them
+    are of that transcription; comorph's default is the continuous-time one."""
+    return comorph.with_transcription(comorph.load_spec(path), comorph.Transcription.FRAMES)
+
+
 def cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 import comorph
-from common import PUBLISHED_SECONDS_PER_ITERATION, interleaved, iteration_time
+from common import PUBLISHED_SECONDS_PER_ITERATION, interleaved, iteration_time, paper_spec
 from comorph.baselines import PaperPipeline
 from comorph.examples import bundled_spec
 
@@ -36,7 +36,7 @@ def main() -> None:
     args = parser.parse_args()
 
     t0 = time.perf_counter()
-    spec = comorph.load_spec(args.spec)
+    spec = paper_spec(args.spec)
     problem = comorph.problem_from_spec(spec)
     x = np.zeros(problem.layout.size)
     problem.equalities.calc_diff(x)  # first evaluation includes CasADi's lazy set-up

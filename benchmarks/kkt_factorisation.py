@@ -22,7 +22,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 import comorph
-from common import machine_description, markdown_table
+from common import machine_description, markdown_table, paper_spec
 from comorph.examples import bundled_specs
 from comorph.solve import active_set
 from comorph.solve.edit_step import Linearization
@@ -58,7 +58,7 @@ def main() -> None:
     print(f"Machine: {machine_description()}\n")
     rows = []
     for path in bundled_specs():
-        problem = comorph.problem_from_spec(comorph.load_spec(path))
+        problem = comorph.problem_from_spec(paper_spec(path))
         A = sp.csc_matrix(first_step_matrices(problem, problem.initial_guess()))
         n, m = A.shape[1], A.shape[0]
         identity = sp.identity(n, format="csc")

@@ -24,7 +24,7 @@ LENGTH_EDITS = {"manipulator_linear": ("link1_length", 0.001)}
 
 
 def table(example: str, iterations: int) -> str:
-    problem = comorph.problem_from_spec(comorph.load_spec(bundled_spec(example)))
+    problem = comorph.problem_from_spec(comorph.with_transcription(comorph.load_spec(bundled_spec(example)), comorph.Transcription.FRAMES))
     x0 = problem.initial_guess()
     rows = [("Initial", x0, 0, "", 0.0)]
     runs = [

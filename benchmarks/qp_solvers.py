@@ -28,7 +28,7 @@ def main() -> None:
     print("| example | variables | " + " | ".join(f"{s.value} median (ms)" for s in solvers) + " | ProxQP / active-set | max step difference |")
     print("|---" * (len(solvers) + 4) + "|")
     for path in bundled_specs():
-        problem = comorph.problem_from_spec(comorph.load_spec(path))
+        problem = comorph.problem_from_spec(comorph.with_transcription(comorph.load_spec(path), comorph.Transcription.FRAMES))
         x = problem.initial_guess()
         times = {s: [] for s in solvers}
         failures = {s: 0 for s in solvers}

@@ -76,7 +76,7 @@ def planar_arm_spec(links: int, frames: int) -> dict:
 
 
 def planar_arm_problem(links: int, frames: int):
-    problem = comorph.problem_from_spec(comorph.parse_spec(planar_arm_spec(links, frames)))
+    problem = comorph.problem_from_spec(comorph.with_transcription(comorph.parse_spec(planar_arm_spec(links, frames)), comorph.Transcription.FRAMES))
     # The generator's kinematics must be the robot's: check the hand at the first frame.
     q0 = joint_trajectory(links, frames)[0]
     reached = problem.robot.end_effector_positions(q0, problem.robot.design_values).full().ravel()

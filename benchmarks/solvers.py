@@ -34,7 +34,7 @@ import numpy as np
 
 import comorph
 import comorph.solve.nlp as nlp_module
-from common import fmt_time, markdown_table, timed
+from common import fmt_time, markdown_table, paper_spec, timed
 from comorph import EditMode, OptimizeOptions
 from comorph.examples import bundled_specs
 from comorph.solve.edit_step import INEQUALITY_MARGIN
@@ -95,7 +95,7 @@ def run(iterations: int = 1000, large_iterations: int = 100, repeats: int = 3) -
     runs = []
     for spec_path in bundled_specs():
         t0 = time.perf_counter()
-        problem = comorph.problem_from_spec(comorph.load_spec(spec_path))
+        problem = comorph.problem_from_spec(paper_spec(spec_path))
         x_probe = np.zeros(problem.layout.size)
         x_probe[problem.layout.design_index] = problem.robot.design_values
         problem.equalities.calc_diff(x_probe)  # the first evaluation includes CasADi's lazy set-up

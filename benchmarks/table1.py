@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 import comorph
-from common import fmt_time, interleaved, iteration_time, markdown_table, published
+from common import fmt_time, interleaved, iteration_time, markdown_table, paper_spec, published
 from comorph import OptimizeOptions
 from comorph.baselines import Evaluation, PaperOptions, PaperPipeline
 from comorph.examples import bundled_specs
@@ -59,7 +59,7 @@ def parameter_counts(problem) -> dict[str, int]:
 
 def measure(spec_path, rounds: int, iterations: int, paper_iterations: int) -> dict:
     t0 = time.perf_counter()
-    spec = comorph.load_spec(spec_path)
+    spec = paper_spec(spec_path)
     problem = comorph.problem_from_spec(spec)
     x_probe = np.zeros(problem.layout.size)
     x_probe[problem.layout.design_index] = problem.robot.design_values

@@ -53,7 +53,8 @@ def test_result_json_is_consistent_with_its_own_motion(force_run):
     assert problem.peak_actuator_force(x) == pytest.approx(result["final"]["peak_actuator_force"], rel=1e-12)
     reference = assert_physical(problem, x)
     assert np.abs(reference.required_forces(problem, x)).max() == pytest.approx(result["final"]["peak_actuator_force"], rel=1e-7)
-    assert np.allclose(problem.layout.tau(x), result["final"]["tau"])
+    # The record's per-frame forces are those at the frame nodes (every node, in the frame transcription).
+    assert np.allclose(problem.layout.tau(x)[problem.transcription.node_of_frame], result["final"]["tau"])
 
 
 def test_design_yaml_is_a_spec_that_optimize_accepts(force_run, tmp_path):
@@ -259,7 +260,8 @@ def test_show_gives_each_run_its_own_named_column_and_no_nan(force_run, tmp_path
     assert rows["upper_arm_length (mm)"][2] == "250.0"
     # A linear actuator's force to 0.1 N, a servo's torque to three significant digits.
     peaks = rows["peak actuator force (N) or servo torque (N m)"]
-    assert peaks[0] == "724.4" and len(peaks[2].replace(".", "").lstrip("0")) == 3
+    initial = json.loads((force_run / "result.json").read_text())["initial"]["peak_actuator_force"]
+    assert peaks[0] == f"{initial:.1f}" and len(peaks[2].replace(".", "").lstrip("0")) == 3
     wide = subprocess.run([sys.executable, "-m", "comorph", "show", str(force_run), str(tmp_path / "arm_run")], capture_output=True, text=True, env={**os.environ, "COLUMNS": "200"})
     text = wide.stdout
     assert wide.returncode == 0 and "nan" not in text and "arm_run: design" in text and "two_link: initial" in text

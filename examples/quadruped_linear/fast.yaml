@@ -232,6 +232,9 @@ actuator_groups:
 # One cycle of a walk, one foot in swing at a time, in 13 frames: the body
 # moves 1.0 m forward at 0.67 m/s while each foot in turn steps 1.0 m (in 0.375 s); cyclic.
 task:
+  # The paper's transcription (the motion at its frames only): its continuous-time walk is not
+  # ready yet (README, "Motion in continuous time").
+  transcription: frames
   frames: 13
   duration: 1.5
   cyclic: true

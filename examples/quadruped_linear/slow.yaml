@@ -232,6 +232,9 @@ actuator_groups:
 # One cycle of a walk, one foot in swing at a time, in 13 frames: the body
 # moves 0.15 m forward at 0.075 m/s while each foot in turn steps 0.15 m; cyclic.
 task:
+  # The paper's transcription (the motion at its frames only): its continuous-time walk is not
+  # ready yet (README, "Motion in continuous time").
+  transcription: frames
   frames: 13
   duration: 2.0
   cyclic: true

@@ -150,6 +150,10 @@ actuator_groups:
   rear: [lh_hip_roll_servo, lh_hip_servo, lh_knee_servo, lh_ankle_servo, rh_hip_roll_servo, rh_hip_servo, rh_knee_servo, rh_ankle_servo]
 
 task:
+  # The paper's transcription (the motion at its frames only): this 2 s walk hands one foot's
+  # support to the next at a single frame, which the continuous curve cannot balance; the README's
+  # "Legged plans" gives the 4 s walk with four-foot support that runs in the default hermite one.
+  transcription: frames
   frames: 13
   duration: 2.0
   cyclic: true

@@ -111,6 +111,8 @@ actuator_groups:
 # in the vertical plane through the edge. comorph moves the body horizontally so the centre of mass
 # stays 1.5 cm inside the support polygon, and the plan may grow by up to 10 % along x and y (kappa).
 task:
+  # The paper's transcription (the motion at its frames only), as the paper's tables were made.
+  transcription: frames
   frames: 8
   duration: 3.0
   friction_coefficient: 0.8

@@ -112,6 +112,9 @@ actuator_groups:
 # comorph moves the body horizontally so the centre of mass stays 1.5 cm inside the support
 # polygon (forward while the back foot swings, to the left while the right foot swings, ...).
 task:
+  # The paper's transcription (the motion at its frames only): in continuous time this walk needs
+  # four-foot support and 17 frames (README, "Motion in continuous time").
+  transcription: frames
   frames: 16
   duration: 4.0
   cyclic: true

@@ -59,7 +59,7 @@ from comorph.solve import (
     solve_edit_step,
 )
 from comorph.solve.nlp import NLPOptions, NLPResult
-from comorph.spec import Spec, Transcription, load_spec, parse_spec
+from comorph.spec import Spec, Transcription, load_spec, parse_spec, with_transcription
 from comorph.version import __version__
 
 __all__ = [
@@ -100,4 +100,5 @@ __all__ = [
     "problem_from_spec",
     "retract",
     "solve_edit_step",
+    "with_transcription",
 ]

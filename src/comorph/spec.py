@@ -290,7 +290,7 @@ class TaskSpec(_Strict):
     plan_scale: PlanScaleSpec | None = None
     gait: AnyGaitSpec | None = None  # generate targets, base trajectory and contacts
     plan_file: str | None = None  # read them from a CSV or YAML file (path relative to the spec)
-    transcription: Transcription = Transcription.FRAMES
+    transcription: Transcription = Transcription.HERMITE
     collocation: StrictInt = 3  # hermite: interior collocation points per interval, 0..20
     swing_clearance: float = 0.0  # m: least height of a swinging foot above the ground between frames
 
