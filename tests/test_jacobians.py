@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import perturbed_point
+from conftest import MANIPULATOR, perturbed_point, problem_in
 
 
 def central_differences(function, x, step=1e-6):
@@ -50,8 +50,10 @@ def test_stacked_jacobian_is_the_sets_jacobians_stacked(any_problem):
     assert np.array_equal(r, problem.equalities.calc(x))
 
 
-def test_equation_of_motion_jacobian_is_sparse_in_frames(manipulator):
-    """Frame i's equation of motion sees only q of frames i-1..i+1 and tau of frame i."""
+def test_equation_of_motion_jacobian_is_sparse_in_frames():
+    """In the frame transcription, frame i's equation of motion sees only q of frames i-1..i+1 and
+    tau of frame i (the Hermite curve's banded pattern is test_hermite's)."""
+    manipulator = problem_in(MANIPULATOR, "frames")
     x = manipulator.initial_guess()
     A = manipulator.equation_of_motion.jacobian(x, manipulator.layout.size).toarray()
     layout, nv = manipulator.layout, manipulator.robot.nv

@@ -75,7 +75,7 @@ def test_absent_fields_mean_no_limit_and_the_defaults():
     for name in ("joint_velocity_limit", "joint_acceleration_limit", "stall_torque", "no_load_speed", "torque_limit", "max_speed", "max_force", "effort_limit"):
         assert np.all(getattr(robot, name) == np.inf), name
     assert robot.min_moment_arm[:2] == pytest.approx([0.003, 0.003])  # 3 mm from every dead centre by default
-    assert spec.task.transcription is Transcription.FRAMES and spec.task.transcription == "frames"
+    assert spec.task.transcription is Transcription.HERMITE and spec.task.transcription == "hermite"
     assert spec.task.collocation == 3 and spec.task.swing_clearance == 0.0
     assert actuator_rate_limits(robot) == []
 
@@ -388,7 +388,7 @@ def test_a_bundled_initial_motion_is_inside_its_speed_torque_and_moment_arm_limi
     x0 = problem.initial_guess()
     for task in problem.task_problems.values():
         robot, plan, layout = task.robot, task.plan, task.layout
-        q, p, tau = layout.q(x0), layout.design(x0), layout.tau(x0)
+        q, p, tau = layout.q(x0), layout.design(x0), layout.tau(x0)[task.transcription.node_of_frame]  # at the frames
         D1, D2 = finite_difference_operators(plan.frames, plan.dt, plan.cyclic)
         qd, qdd = D1 @ q, D2 @ q
         assert np.all(np.abs(qd) <= 0.5 * robot.joint_velocity_limit) and np.all(np.abs(qdd) <= 0.5 * robot.joint_acceleration_limit)
