@@ -100,7 +100,7 @@ def test_linear_actuators_run_between_their_attachment_points(example):
     problem, x, scene = example
     spec = problem.robot.spec
     linear = [a for a in spec.actuators if isinstance(a, LinearActuatorSpec)]
-    lengths = problem.stroke.values(x)
+    lengths = problem.stroke.values(x)[problem.transcription.node_of_frame]  # the scene draws the frames
     for i, _q, design, placements in _frames(problem, x):
         primitives = scene.motions[0].frames[i]
         rods = primitives.of_kind("actuator")
@@ -120,7 +120,8 @@ def test_linear_actuators_run_between_their_attachment_points(example):
 def test_every_actuator_has_a_servo_or_an_actuator_rod_coloured_by_its_load(example):
     problem, x, scene = example
     robot = problem.robot
-    tau = np.abs(problem.layout.tau(x))
+    every_node = np.abs(problem.layout.tau(x))
+    tau = every_node[problem.transcription.node_of_frame]  # the frames drawn; the scale is the peak over every node
     motion = scene.motions[0]
     loads = []
     for i, _q, design, placements in _frames(problem, x):
@@ -129,7 +130,7 @@ def test_every_actuator_has_a_servo_or_an_actuator_rod_coloured_by_its_load(exam
         assert sorted(driven) == sorted(robot.actuator_names)
         for k, act in enumerate(robot.spec.actuators):
             rod = driven[act.name]
-            assert rod.load == pytest.approx(tau[i, k] / tau.max(), abs=1e-12)
+            assert rod.load == pytest.approx(tau[i, k] / every_node.max(), abs=1e-12)
             loads.append(rod.load)
             if rod.name.startswith("servo:"):  # along the joint's axis, at the joint or the four-bar's servo
                 axis = placements(next(l.name for l in robot.spec.links if l.joint.name == act.joint)).rotation @ robot.joint_axis[robot.joint_names.index(act.joint)]
@@ -201,7 +202,7 @@ def test_one_colour_scale_for_every_design_shown():
     scene = build_scene(problem, {"initial": doubled, "optimised": x})
     peak = np.abs(problem.layout.tau(doubled)).max()
     assert [m.load_scale for m in scene.motions] == [peak, peak]
-    tau = np.abs(problem.layout.tau(x))
+    tau = np.abs(problem.layout.tau(x))[problem.transcription.node_of_frame]  # the frames drawn
     for motion, factor in zip(scene.motions, (2.0, 1.0)):
         for i, frame in enumerate(motion.frames):
             loads = {r.name.split(":", 1)[1]: r.load for r in frame.of_kind("actuator")}
