@@ -452,20 +452,26 @@ MAX_YAML_NESTING = 32
 MAX_YAML_NODES = 200_000  # scalars, lists and mappings once every alias is expanded
 
 
-def read_yaml(path: Path, field: str):
-    """The data of a YAML file (a spec, a plan file), or a one-line SpecError naming `field`: a file
-    too large, not UTF-8, not YAML, nested too deeply or (by aliases) expanding too far."""
+def read_text(path: Path, field: str, subject: str = "") -> str:
+    """The text of a spec or plan file, or a one-line SpecError naming `field` (its problem starting
+    with `subject`, e.g. the file's name): a file that cannot be read, too large or not UTF-8."""
     try:
         with open(path, "rb") as handle:
             raw = handle.read(MAX_YAML_BYTES + 1)
     except OSError as error:
-        raise SpecError(field, f"cannot be read ({shown(error.strerror or error)})", "check the path and its permissions") from None
+        raise SpecError(field, f"{subject}cannot be read ({shown(error.strerror or error)})", "check the path and its permissions") from None
     if len(raw) > MAX_YAML_BYTES:
-        raise SpecError(field, f"is larger than {MAX_YAML_BYTES >> 20} MiB", "a spec or plan file is a few kB; check that this is the right file")
+        raise SpecError(field, f"{subject}is larger than {MAX_YAML_BYTES >> 20} MiB", "a spec or plan file is a few kB; check that this is the right file")
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as error:
-        raise SpecError(field, f"is not UTF-8 text (byte 0x{raw[error.start]:02x} at offset {error.start})", "save the file as UTF-8") from None
+        raise SpecError(field, f"{subject}is not UTF-8 text (byte 0x{raw[error.start]:02x} at offset {error.start})", "save the file as UTF-8") from None
+
+
+def read_yaml(path: Path, field: str):
+    """The data of a YAML file (a spec, a plan file), or a one-line SpecError naming `field`: a file
+    too large, not UTF-8, not YAML, nested too deeply or (by aliases) expanding too far."""
+    text = read_text(path, field)
     try:
         _check_yaml_size(text, field)
         return yaml.safe_load(text)

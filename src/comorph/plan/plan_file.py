@@ -20,7 +20,7 @@ import numpy as np
 
 from comorph.errors import SpecError, shown
 from comorph.plan.gaits import GeneratedPlan
-from comorph.spec import MAX_LENGTH_M, MAX_YAML_BYTES, read_yaml
+from comorph.spec import MAX_LENGTH_M, read_text, read_yaml
 
 FIELD = "task.plan_file"
 MAX_ANGLE_DEG = 1.0e5
@@ -77,14 +77,7 @@ def read_plan_file(path: Path, frames: int) -> GeneratedPlan:
 
 
 def _csv_to_plan(path: Path, name: str) -> dict:
-    with open(path, "rb") as handle:
-        raw = handle.read(MAX_YAML_BYTES + 1)
-    if len(raw) > MAX_YAML_BYTES:
-        raise SpecError(FIELD, f"{name} is larger than {MAX_YAML_BYTES >> 20} MiB", "a plan file is a few kB; check that this is the right file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise SpecError(FIELD, f"{name} is not UTF-8 text (byte 0x{raw[error.start]:02x} at offset {error.start})", "save the file as UTF-8") from None
+    text = read_text(path, FIELD, subject=f"{name} ")
     try:
         table = list(csv.DictReader(io.StringIO(text, newline="")))
     except csv.Error as error:
