@@ -69,9 +69,9 @@ def actuator_limits(robot: Robot, include_moment_arms: bool = False) -> list[Act
             ActuatorLimit("fourbar_toggle_margin", "linkage (toggle margin)", robot.toggle_cosine_expression, -toggle, toggle, fourbar_names, fourbar_rows),
         ]
     if include_moment_arms:
-        arms = moment_arm_limit(robot)
-        if arms.lower.size:
-            limits.append(arms)
+        for limit in (moment_arm_limit(robot), shared_drive_limit(robot)):
+            if limit.lower.size:
+                limits.append(limit)
     return limits
 
 
@@ -131,6 +131,62 @@ def moment_arm_limit(robot: Robot) -> ActuatorLimit:
     lower = np.where(positive, minimum, -MOMENT_ARM_CAP)
     upper = np.where(positive, MOMENT_ARM_CAP, -minimum)
     return ActuatorLimit("moment_arm", "moment arm", expression, lower, upper, names, tuple(indices))
+
+
+def shared_drives(robot: Robot) -> list[tuple[list[int], list[int]]]:
+    """(actuators, joints) of every group of two or more linear actuators that alone drive as many
+    joints, each spanning only those: the connected parts of the graph joining each linear
+    actuator to the joints it spans, keeping those with as many actuators as joints and no other
+    actuator on any of their joints. Only then must the actuators' moment-arm matrix stay
+    invertible for every joint torque to be reachable."""
+    pairs = robot.linear_moment_arm_pairs
+    others = {a.joint_index for a in robot.actuators if a.kind != "linear"}
+    spans = {k: sorted({j for actuator, j in pairs if actuator == k}) for k in robot.linear_actuator_indices}
+    groups, seen = [], set()
+    for start in spans:
+        if start in seen:
+            continue
+        actuators, joints, frontier = {start}, set(spans[start]), [start]
+        while frontier:
+            frontier = [k for k in spans if k not in actuators and joints.intersection(spans[k])]
+            actuators.update(frontier)
+            for k in frontier:
+                joints.update(spans[k])
+        seen.update(actuators)
+        if 2 <= len(actuators) == len(joints) and not joints & others:
+            groups.append((sorted(actuators), sorted(joints)))
+    return groups
+
+
+def shared_drive_limit(robot: Robot) -> ActuatorLimit:
+    """Actuators that share their joints (`shared_drives`) keep a moment arm in every direction: each
+    can keep its own arm long and the group still lose a direction, when their moment-arm vectors
+    turn parallel (a hip pair of two biarticular actuators), and then no force of theirs gives some
+    torque. Per group, det(R) / |R|_F^(n - 1) (m; R the n x n block of the moment arms of the
+    group's actuators about its joints, |R|_F its Frobenius norm): between the least singular value
+    of R divided by sqrt(n) and that value itself, smooth, and the moment arm itself for one
+    actuator. Kept on the side it is on at the robot's `moment_arm_reference_pose` (see
+    moment_arm_limit), at least the largest `min_moment_arm` of the group's actuators from zero.
+    Row names: "<actuator>, <actuator> (<joint>, <joint>)"."""
+    jacobian = robot.actuator_length_jacobian
+    rows, names, indices, minimum = [], [], [], []
+    for actuators, joints in shared_drives(robot):
+        block = ca.horzcat(*[jacobian[robot.linear_actuator_indices.index(k), joints].T for k in actuators])
+        rows.append(ca.det(block) / (ca.sumsqr(block) + LENGTH_EPSILON**2) ** ((len(actuators) - 1) / 2))
+        names.append(f"{', '.join(robot.actuator_names[k] for k in actuators)} ({', '.join(robot.coordinate_names[j] for j in joints)})")
+        indices.append(actuators[0])
+        minimum.append(max(robot.actuators[k].min_moment_arm for k in actuators))
+    if not rows:
+        return ActuatorLimit("shared_drive", "moment arm (shared drive)", ca.SX(0, 1), np.zeros(0), np.zeros(0), [], ())
+    expression = ca.vertcat(*rows)
+    reference = ca.Function("shared_drive_arms_at", [robot.q, robot.p], [expression])(robot.moment_arm_reference_pose, robot.design_values).full().ravel()
+    for row, value in enumerate(reference):
+        if abs(value) < DEAD_CENTRE_TOLERANCE:
+            raise SpecError(f"actuators[{indices[row]}]", f"at the initial pose the moment arms of {names[row]} are parallel (a dead centre of the group), so the side they work on is undefined", "give task.initial_pose_deg a pose where they point apart, or move their attachment points")
+    positive = reference > 0
+    lower = np.where(positive, minimum, -MOMENT_ARM_CAP)
+    upper = np.where(positive, MOMENT_ARM_CAP, -np.array(minimum))
+    return ActuatorLimit("shared_drive", "moment arm (shared drive)", expression, lower, upper, names, tuple(indices))
 
 
 def _closing_side(robot: Robot, arms_at: ca.Function, reference: np.ndarray, indices: list[int]) -> np.ndarray:

@@ -21,7 +21,7 @@ import scipy.sparse as sp
 
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
-from comorph.solve.edit_step import INEQUALITY_MARGIN, Linearization, StepWeights, inequality_margins, weight_vector
+from comorph.solve.edit_step import INEQUALITY_MARGIN, Linearization, QPSolver, StepWeights, inequality_margins, solve_qp_quietly, weight_vector
 from comorph.solve.nlp import symbolic_constraints
 from comorph.solve.retraction import retract
 
@@ -70,7 +70,7 @@ def restore_by_qp_steps(problem: CoDesignProblem, x0: np.ndarray, weights: StepW
         A2z = lin.A2[:, free]
         margin = inequality_margins(lin.g, A2z, lin.fixed)
         qp = qpsolvers.Problem(2.0 * sp.identity(len(free), format="csc"), np.zeros(len(free)), sp.csc_matrix(-A2z @ scale), lin.g - margin, sp.csc_matrix(lin.A1[:, free] @ scale), -lin.r)
-        solution = qpsolvers.solve_problem(qp, solver="clarabel")
+        solution = solve_qp_quietly(qp, QPSolver.CLARABEL)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             break
         dx = np.zeros(layout.size)
