@@ -1,5 +1,6 @@
 """The actuator-side limits of a robot, listed once: linear strokes, four-bar servo ranges,
-four-bar toggle margins and (on request) the least moment arms (`actuator_limits`, expressions
+four-bar toggle margins and (on request) the least moment arms, of each actuator and of actuators
+sharing their joints (`actuator_limits`, expressions
 of q and p); and the actuators' speed limits (`actuator_rate_limits`, expressions of q, qd and
 p). The co-design problem bounds each at every frame and the inverse kinematics keeps the
 initial motion inside the position-level ones, both from these lists."""
@@ -48,7 +49,8 @@ class RateLimit:
 def actuator_limits(robot: Robot, include_moment_arms: bool = False) -> list[ActuatorLimit]:
     """Strokes (always listed, possibly empty), then servo ranges and toggle margins if the robot
     has four-bars, then, with `include_moment_arms`, the least moment arms ("moment_arm",
-    `moment_arm_limit`) if it has linear actuators or four-bars.
+    `moment_arm_limit`) if it has linear actuators or four-bars, and those of linear actuators
+    that share their joints ("shared_drive", `shared_drive_limit`) if any do.
 
     `include_moment_arms` is off by default for now, like the spec's `transcription: frames`:
     the problem and the inverse kinematics take this list as it is, and some motions they make
