@@ -273,7 +273,7 @@ def test_a_moment_arm_keeps_its_side_at_the_reference_pose():
     assert np.all(limit.upper[~positive] == -minimum[~positive]) and np.all(limit.lower[~positive] == -MOMENT_ARM_CAP)
     assert positive.tolist() == [False, True, True, True]  # actuator1 pulls the other way round joint 1
     # Listed after the strokes on request; not yet by default (the problem and IK take the list as it is).
-    assert [limit.set_name for limit in actuator_limits(robot, include_moment_arms=True)] == ["actuator_stroke", "moment_arm"]
+    assert [limit.set_name for limit in actuator_limits(robot, include_moment_arms=True)] == ["actuator_stroke", "moment_arm", "shared_drive"]  # actuators 1 and 2 share joints 1 and 2
     assert [limit.set_name for limit in actuator_limits(robot)] == ["actuator_stroke"]
     fourbar = comorph.build_robot(comorph.load_spec(FOURBAR_ARM))
     assert [limit.set_name for limit in actuator_limits(fourbar, include_moment_arms=True)] == ["actuator_stroke", "servo_range", "fourbar_toggle_margin", "moment_arm"]
