@@ -17,12 +17,13 @@ SPECS = Path(__file__).parent / "specs"
 MANIPULATOR = bundled_spec("manipulator_linear")
 SPATIAL_ARM = SPECS / "spatial_arm.yaml"
 MIXED_ARM = SPECS / "mixed_arm.yaml"  # four-bar, linear and rotary actuators on one arm
+PRISMATIC_ARM = SPECS / "prismatic_arm.yaml"  # revolute and prismatic joints, motors along the prismatic ones
 FOURBAR_ARM = bundled_spec("fourbar_arm")
 
 
 QUADRUPED_SERVO = bundled_spec("quadruped_servo")  # floating base, contacts, cyclic walk
-FIXED_BASE = [MANIPULATOR, SPATIAL_ARM, MIXED_ARM, FOURBAR_ARM]
-FIXED_BASE_IDS = ["manipulator", "spatial_arm", "mixed_arm", "fourbar_arm"]
+FIXED_BASE = [MANIPULATOR, SPATIAL_ARM, MIXED_ARM, FOURBAR_ARM, PRISMATIC_ARM]
+FIXED_BASE_IDS = ["manipulator", "spatial_arm", "mixed_arm", "fourbar_arm", "prismatic_arm"]
 
 
 @pytest.fixture(scope="session", params=FIXED_BASE, ids=FIXED_BASE_IDS)

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from comorph.plan.motion_plan import finite_difference_operators
-from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, RotaryActuatorSpec
+from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PrismaticActuatorSpec, RotaryActuatorSpec
 
 STEP = 1e-6  # central differences in q
 
@@ -164,7 +164,8 @@ class SpecReference:
             roll, pitch, yaw = np.deg2rad(joint.rpy_deg)
             placement = pin.SE3(pin.rpy.rpyToMatrix(roll, pitch, yaw), self.local_point(link.parent, joint.anchor, joint.offset))
             axis = np.array(joint.axis, dtype=float) / np.linalg.norm(joint.axis)
-            joint_id = model.addJoint(self.joint_ids[link.parent], pin.JointModelRevoluteUnaligned(axis), placement, joint.name)
+            kind = pin.JointModelPrismaticUnaligned(axis) if joint.type == "prismatic" else pin.JointModelRevoluteUnaligned(axis)
+            joint_id = model.addJoint(self.joint_ids[link.parent], kind, placement, joint.name)
             model.appendBodyToJoint(joint_id, self.link_inertia(link) + self._payloads(link.name), pin.SE3.Identity())
             model.addBodyFrame(link.name, joint_id, pin.SE3.Identity(), 0)
             self.joint_ids[link.name] = joint_id
@@ -262,7 +263,7 @@ class SpecReference:
         dservo = self.derivative(self.servo_angles, q) if self.fourbars else None
         columns = []
         for act in self.spec.actuators:
-            if isinstance(act, RotaryActuatorSpec):
+            if isinstance(act, (RotaryActuatorSpec, PrismaticActuatorSpec)):
                 columns.append(np.eye(self.nq)[self.n_base + joints.index(act.joint)])
             elif isinstance(act, LinearActuatorSpec):
                 columns.append(dl[self.linear.index(act)])
@@ -311,8 +312,8 @@ class SpecReference:
         spec, layout = self.spec, problem.layout
         q = node_motion(problem, x)[0]
         joints = q[:, self.n_base :]
-        lower = np.deg2rad([link.joint.lower_deg for link in spec.links])
-        upper = np.deg2rad([link.joint.upper_deg for link in spec.links])
+        lower = np.array([link.joint.lower if link.joint.type == "prismatic" else np.deg2rad(link.joint.lower_deg) for link in spec.links])
+        upper = np.array([link.joint.upper if link.joint.type == "prismatic" else np.deg2rad(link.joint.upper_deg) for link in spec.links])
         worst = {"joint limits": max(0.0, (lower - joints).max(), (joints - upper).max())}
         if self.floating:
             pitch = np.deg2rad(spec.base.pitch_limit_deg)
@@ -345,10 +346,11 @@ class SpecReference:
         spec = self.spec
         q, qd, qdd = node_motion(problem, x)
         tau = problem.layout.tau(x)
-        def rad(value):
-            return np.inf if value is None else np.deg2rad(value)
-        speed_limit = np.array([rad(link.joint.velocity_limit_deg_s) for link in spec.links])
-        acceleration_limit = np.array([rad(link.joint.acceleration_limit_deg_s2) for link in spec.links])
+        def limit(joint, field):  # SI: a prismatic joint's own m/s and m/s^2, a revolute one's degrees in rad
+            value = getattr(joint, field) if joint.type == "prismatic" else getattr(joint, field + ("_deg_s" if field == "velocity_limit" else "_deg_s2"))
+            return np.inf if value is None else (value if joint.type == "prismatic" else np.deg2rad(value))
+        speed_limit = np.array([limit(link.joint, "velocity_limit") for link in spec.links])
+        acceleration_limit = np.array([limit(link.joint, "acceleration_limit") for link in spec.links])
         joints = slice(self.n_base, None)
         worst = {
             "joint speeds": max(0.0, (np.abs(qd[:, joints]) - speed_limit).max()),
@@ -357,7 +359,7 @@ class SpecReference:
         speeds = np.array([self.actuation(qi).T @ vi for qi, vi in zip(q, qd)])  # (nodes, na)
         speed, torque_speed, force = [0.0], [0.0], [0.0]
         for k, act in enumerate(spec.actuators):
-            if isinstance(act, LinearActuatorSpec):
+            if isinstance(act, (LinearActuatorSpec, PrismaticActuatorSpec)):
                 cap, top_speed = act.max_force, act.max_speed
             else:
                 cap, top_speed = act.torque_limit, None

@@ -13,7 +13,7 @@ import yaml
 import comorph
 from comorph.examples import bundled_spec
 from comorph.model.robot import build_robot
-from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, SPATIAL_ARM, TRANSCRIPTIONS, perturbed_point, problem_in, random_design
+from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, PRISMATIC_ARM, QUADRUPED_SERVO, SPATIAL_ARM, TRANSCRIPTIONS, perturbed_point, problem_in, random_design
 from pinocchio_reference import SpecReference, assert_physical, floating_state, frame_nodes
 
 # One spec per distinct robot: slow.yaml and both.yaml repeat the robots of fast.yaml and rolling.yaml.
@@ -22,6 +22,7 @@ ROBOTS = {
     "fourbar_arm": FOURBAR_ARM,
     "spatial_arm": SPATIAL_ARM,
     "mixed_arm": MIXED_ARM,
+    "prismatic_arm": PRISMATIC_ARM,
     "quadruped_servo": QUADRUPED_SERVO,
     "quadruped_linear": bundled_spec("quadruped_linear", "fast.yaml"),
     "tetrabot_rolling": bundled_spec("tetrabot", "rolling.yaml"),
@@ -192,7 +193,7 @@ def test_total_mass_of_the_manipulator_counts_links_and_payload(manipulator):
 
 # ---- the twin checks the motion in the problem's own transcription ----------------------------
 
-TWIN_ARMS = {"manipulator": MANIPULATOR, "fourbar_arm": FOURBAR_ARM, "mixed_arm": MIXED_ARM}
+TWIN_ARMS = {"manipulator": MANIPULATOR, "fourbar_arm": FOURBAR_ARM, "mixed_arm": MIXED_ARM, "prismatic_arm": PRISMATIC_ARM}
 
 
 @pytest.mark.parametrize("transcription", TRANSCRIPTIONS)

@@ -150,7 +150,7 @@ def check_urdf(robot, design):
     fourbars = root.findall(f"{{{COMORPH_NAMESPACE}}}fourbar")
     assert [a.get("name") for a in fourbars] == [robot.actuator_names[k] for k in robot.fourbar_indices]
     transmissions = [t.find("joint").get("name") for t in root.findall("transmission")]
-    assert transmissions == [robot.joint_names[a.joint_index - robot.n_base] for a in robot.actuators if a.kind == "rotary"]
+    assert transmissions == [robot.joint_names[a.joint_index - robot.n_base] for a in robot.actuators if a.kind in ("rotary", "prismatic")]
     for q, qd, qdd in random_states(robot, seed=11, design=design):
         qp, vp, ap, back = pinocchio_state(robot, model, index_q, index_v, q, qd, qdd)
         reference = back(pin.rnea(model, data, qp, vp, ap))
@@ -353,12 +353,13 @@ def test_csv_names_every_column_with_its_unit(any_problem):
     robot = problem.robot
     header = motion_csv_text(problem, problem.initial_guess()).splitlines()[0].split(",")
     for actuator in robot.actuators:
-        expected = f"{actuator.name}_force_N" if actuator.kind == "linear" else f"{actuator.name}_torque_N_m"
+        expected = f"{actuator.name}_force_N" if actuator.kind in ("linear", "prismatic") else f"{actuator.name}_torque_N_m"
         assert expected in header
     assert [f"{robot.actuator_names[k]}_servo_angle_rad" for k in robot.fourbar_indices] == [n for n in header if n.endswith("_servo_angle_rad")]
     assert [f"{foot}_f{a}_N" for foot in problem.plan.contact_names for a in "xyz"] == [n for n in header if n.endswith(("_fx_N", "_fy_N", "_fz_N"))]
+    prismatic = {link.joint.name for link in robot.spec.links if link.joint.type == "prismatic"}
     for coordinate in robot.coordinate_names:
-        unit = "m" if coordinate in ("base_x", "base_y", "base_z") else "rad"
+        unit = "m" if coordinate in ("base_x", "base_y", "base_z") or coordinate in prismatic else "rad"
         assert {f"{coordinate}_q_{unit}", f"{coordinate}_qd_{unit}_per_s", f"{coordinate}_qdd_{unit}_per_s2"} <= set(header)
     units = ("_s", "_rad", "_rad_per_s", "_rad_per_s2", "_m", "_m_per_s", "_m_per_s2", "_N", "_N_m")
     assert header[0] == "time_s" and all(name.endswith(units) for name in header)

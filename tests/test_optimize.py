@@ -9,7 +9,7 @@ import pytest
 
 import comorph
 from comorph import EditMode, ForceStrategy, OptimizeOptions, StopReason, optimize
-from conftest import MANIPULATOR, MIXED_ARM, SPATIAL_ARM, TRANSCRIPTIONS, in_transcription, problem_in
+from conftest import MANIPULATOR, MIXED_ARM, PRISMATIC_ARM, SPATIAL_ARM, TRANSCRIPTIONS, in_transcription, problem_in
 from pinocchio_reference import SpecReference, assert_physical
 
 optimize_module = importlib.import_module("comorph.solve.optimize")  # `comorph.solve.optimize` is the function
@@ -59,6 +59,25 @@ def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path, tr
     initial = np.abs(SpecReference(comorph.load_spec(spec_path)).required_forces(problem, x0)).max()
     assert len(needed) == problem.layout.nodes  # every node: the collocation points too, with the Hermite curve
     assert peaks[-1] < initial and all(b < a for a, b in zip([initial, *peaks], peaks))
+
+
+def test_force_driven_co_design_of_an_arm_with_prismatic_joints_re_checks_at_every_iteration():
+    """Revolute and prismatic joints, linear motors along the prismatic ones and a linear actuator
+    across the shoulder (so the forces do not follow from the motion alone), in the default
+    continuous-time transcription: every accepted point holds for the spec-built Pinocchio twin
+    (dynamics at every node, limits in metres on the prismatic joints, the motors' force and speed
+    ratings), and the peak falls."""
+    spec = comorph.load_spec(PRISMATIC_ARM)
+    problem = comorph.problem_from_spec(spec)
+    assert problem.transcription.has_derivative_knots and problem.robot.prismatic == [False, True, False, True, False]
+    x0 = problem.initial_guess()
+    accepted = []
+    result = optimize(problem, x0, OptimizeOptions(iterations=4), on_iteration=lambda record, x: accepted.append((record, x.copy())))
+    assert len(accepted) == len(result.history) == 4
+    for _, x in accepted:
+        assert_physical(problem, x, spec)
+    assert [record.peak_actuator_force for record, _ in accepted] == sorted((record.peak_actuator_force for record, _ in accepted), reverse=True)
+    assert result.history[-1].peak_actuator_force < problem.peak_actuator_force(x0)
 
 
 def test_force_driven_step_changes_the_pinned_peak_by_the_requested_share(manipulator, manipulator_x0):

@@ -30,6 +30,14 @@ def parse(data):
     return comorph.parse_spec(data)
 
 
+def prismatic(joint: dict, **limits) -> dict:
+    """The joint made prismatic: its limits in degrees dropped, `limits` (m) given."""
+    for field in ("lower_deg", "upper_deg", "velocity_limit_deg_s", "acceleration_limit_deg_s2"):
+        joint.pop(field, None)
+    joint.update(type="prismatic", **limits)
+    return joint
+
+
 CASES = {
     "missing field": (lambda d: d["links"][0].pop("density"), "links[0].density", "missing"),
     "negative length": (lambda d: d["links"][2].__setitem__("length", -0.3), "links[2].length", "positive"),
@@ -43,6 +51,14 @@ CASES = {
     "misspelt field": (lambda d: d["links"][0].__setitem__("lenght", 0.2), "links[0].lenght", "not a known field"),
     "wrong actuator type": (lambda d: d["actuators"][0].__setitem__("type", "pneumatic"), "actuators[0].type", "'pneumatic' is not one of"),
     "unused parameter": (lambda d: d["parameters"].__setitem__("spare", {"value": 0.1, "lower": 0, "upper": 1}), "parameters.spare", "not used"),
+    # Prismatic joints: limits in metres, never degrees; the actuator kind must fit the joint.
+    "prismatic joint with degrees": (lambda d: d["links"][0]["joint"].update(type="prismatic", lower=0.0, upper=0.1), "links[0].joint.lower_deg", "revolute joint's limit (degrees), but this joint is prismatic"),
+    "prismatic joint without range": (lambda d: prismatic(d["links"][1]["joint"]), "links[1].joint.lower", "prismatic joint needs its position range"),
+    "prismatic range reversed": (lambda d: prismatic(d["links"][1]["joint"], lower=0.2, upper=0.1), "links[1].joint.lower", "is not below upper"),
+    "revolute joint with metres": (lambda d: d["links"][1]["joint"].update(velocity_limit=0.5), "links[1].joint.velocity_limit", "prismatic joint's limit (metres), but this joint is revolute"),
+    "servo on a prismatic joint": (lambda d: (prismatic(d["links"][1]["joint"], lower=0.0, upper=0.1), d["actuators"].append({"type": "rotary", "name": "servo", "joint": d["links"][1]["joint"]["name"]})), "actuators[4].joint", "is prismatic, and a rotary actuator turns a revolute joint"),
+    "prismatic motor on a revolute joint": (lambda d: d["actuators"].append({"type": "prismatic", "name": "motor", "joint": d["links"][1]["joint"]["name"]}), "actuators[4].joint", "is revolute, and a prismatic actuator pushes along a prismatic joint"),
+    "prismatic range too short": (lambda d: prismatic(d["links"][1]["joint"], lower=0.1, upper=0.1005), "links[1].joint", "shorter than 0.001 m"),
 }
 
 

@@ -57,16 +57,19 @@ class PointSpec(_Strict):
 
 
 class JointSpec(_Strict):
-    """A revolute joint at `anchor` + `offset` on its parent link (in the parent's frame).
+    """A revolute or prismatic joint at `anchor` + `offset` on its parent link (in the parent's frame).
 
     `rpy_deg` = [roll, pitch, yaw] is a fixed rotation of the joint frame relative to the parent
-    link frame, applied after the offset and before the joint turns (URDF's `<origin rpy>`:
-    R_origin = Rz(yaw) Ry(pitch) Rx(roll)). `axis` is expressed in that rotated frame, and the
-    child link frame is R_WL = R_WP R_origin R(axis, q) at p_WL = p_WP + R_WP (anchor + offset).
+    link frame, applied after the offset and before the joint moves (URDF's `<origin rpy>`:
+    R_origin = Rz(yaw) Ry(pitch) Rx(roll)). `axis` is expressed in that rotated frame. A revolute
+    joint turns the child: R_WL = R_WP R_origin R(axis, q) at p_WL = p_WP + R_WP (anchor + offset).
+    A prismatic joint slides it by q metres along the axis: R_WL = R_WP R_origin at
+    p_WL = p_WP + R_WP (anchor + offset + R_origin axis q). A revolute joint's limits are in
+    degrees (`lower_deg`, ...), a prismatic joint's in metres (`lower`, `upper`, m/s, m/s^2).
     """
 
     name: str
-    type: Literal["revolute"] = "revolute"
+    type: Literal["revolute", "prismatic"] = "revolute"
     axis: Vector3
     anchor: Literal["start", "end"] = "end"  # where on the parent link the joint sits
     offset: ScalarVector3 = (0.0, 0.0, 0.0)
@@ -75,6 +78,19 @@ class JointSpec(_Strict):
     upper_deg: float = 180.0
     velocity_limit_deg_s: float | None = None  # |joint speed| bound, deg/s (absent: none)
     acceleration_limit_deg_s2: float | None = None  # |joint acceleration| bound, deg/s^2 (absent: none)
+    # Prismatic joints only (SI): the position range (m, both required), |speed| (m/s), |acceleration| (m/s^2).
+    lower: float | None = None
+    upper: float | None = None
+    velocity_limit: float | None = None
+    acceleration_limit: float | None = None
+
+    @property
+    def prismatic(self) -> bool:
+        return self.type == "prismatic"
+
+
+REVOLUTE_ONLY_FIELDS = ("lower_deg", "upper_deg", "velocity_limit_deg_s", "acceleration_limit_deg_s2")
+PRISMATIC_ONLY_FIELDS = ("lower", "upper", "velocity_limit", "acceleration_limit")
 
 
 class VisualSpec(_Strict):
@@ -215,7 +231,37 @@ class FourBarActuatorSpec(_Strict):
     min_moment_arm: float = DEFAULT_MIN_MOMENT_ARM_M
 
 
-ActuatorSpec = Annotated[RotaryActuatorSpec | LinearActuatorSpec | FourBarActuatorSpec, Field(discriminator="type")]
+class PrismaticActuatorSpec(_Strict):
+    """A direct linear motor along a prismatic joint (a lead screw, a gripper's finger drive): its
+    force (N) is the joint's generalised force, moment arm 1. Optional ratings: its peak force
+    (N) and top speed (m/s, the joint's), e.g. a URDF's effort and velocity."""
+
+    type: Literal["prismatic"]
+    name: str
+    joint: str
+    max_force: float | None = None  # N (absent: none)
+    max_speed: float | None = None  # m/s (absent: none)
+
+
+ActuatorSpec = Annotated[RotaryActuatorSpec | LinearActuatorSpec | FourBarActuatorSpec | PrismaticActuatorSpec, Field(discriminator="type")]
+
+
+def joint_pose_coordinates(spec: Spec, pose) -> np.ndarray:
+    """A joint pose as the spec writes it (initial_pose_deg: degrees, metres for a prismatic joint)
+    as joint coordinates (rad, m)."""
+    pose = np.asarray(pose, dtype=float)
+    return np.where([link.joint.prismatic for link in spec.links], pose, np.deg2rad(pose))
+
+
+def joint_pose_in_spec_units(spec: Spec, joints) -> np.ndarray:
+    """Joint coordinates (rad, m) as the spec writes a pose (degrees, metres for a prismatic joint)."""
+    joints = np.asarray(joints, dtype=float)
+    return np.where([link.joint.prismatic for link in spec.links], joints, np.rad2deg(joints))
+
+
+def actuator_unit(act) -> str:
+    """An actuator's effort unit: a force (N) for linear and prismatic actuators, a torque (N m) for servos."""
+    return "N" if isinstance(act, (LinearActuatorSpec, PrismaticActuatorSpec)) else "N m"
 
 
 class PlanScaleSpec(_Strict):
@@ -281,7 +327,7 @@ class TaskSpec(_Strict):
     frames: int = Field(ge=3)
     duration: float
     targets: dict[str, list[Vector3]] = {}  # end-effector name -> one world position per frame
-    initial_pose_deg: list[float] | None = None  # IK seed at the first frame, one angle per joint
+    initial_pose_deg: list[float] | None = None  # IK seed at the first frame, one angle per joint (deg; m for a prismatic joint)
     base_position: list[Vector3] | None = None  # floating base: planned position per frame (m)
     base_rpy_deg: list[Vector3] | None = None  # floating base: planned roll, pitch, yaw per frame
     contacts: dict[str, list[int]] = {}  # end effector -> 1 (stance) or 0 (swing) per frame
@@ -377,7 +423,7 @@ def parse_spec(data: dict, source: str = "spec", directory: str | Path | None = 
     except ValidationError as error:
         first = error.errors()[0]
         # Union members report their own name in loc; drop those to name the field the user wrote.
-        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar", "TaskSpec", "TaskReference", "walk", "trot", "roll"))
+        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar", "prismatic", "TaskSpec", "TaskReference", "walk", "trot", "roll"))
         field = _format_location(loc) or source
         kind = first["type"]
         if kind == "missing":
@@ -399,7 +445,7 @@ def _robot_structure(spec: Spec) -> dict:
     return {
         "base": spec.base.type,
         "links": [(l.name, l.parent, l.joint.name, tuple(l.joint.axis), tuple(l.joint.rpy_deg)) for l in spec.links],
-        "joint limits": [(l.joint.lower_deg, l.joint.upper_deg, l.joint.velocity_limit_deg_s, l.joint.acceleration_limit_deg_s2) for l in spec.links],
+        "joint limits": [(l.joint.type, l.joint.lower_deg, l.joint.upper_deg, l.joint.velocity_limit_deg_s, l.joint.acceleration_limit_deg_s2, l.joint.lower, l.joint.upper, l.joint.velocity_limit, l.joint.acceleration_limit) for l in spec.links],
         "end_effectors": [(e.name, e.link) for e in spec.end_effectors],
         "actuators": [(a.name, a.type) for a in spec.actuators],
         "actuator ratings": [_actuator_ratings(a) for a in spec.actuators],
@@ -567,8 +613,11 @@ def check_spec(spec: Spec) -> None:
         _check_link_inertia(spec, link, where)
         if sum(a * a for a in link.joint.axis) < 1e-12:
             raise SpecError(f"{where}.joint.axis", "is the zero vector", "give a direction such as [0, 1, 0]")
+        _check_joint_kind(link.joint, f"{where}.joint")
         if link.joint.lower_deg >= link.joint.upper_deg:
             raise SpecError(f"{where}.joint", "lower_deg is not below upper_deg", "fix the joint limits")
+        _check_rating(link.joint.velocity_limit, f"{where}.joint.velocity_limit", "give the joint's top speed in m/s, e.g. 0.5", (0.0, PLAUSIBLE_LINEAR_SPEED_M_S), "m/s: prismatic velocity limits are in metres per second (was it meant in mm/s?)")
+        _check_rating(link.joint.acceleration_limit, f"{where}.joint.acceleration_limit", "give the joint's top acceleration in m/s^2, e.g. 5", (0.0, 1.0e3), "m/s^2: prismatic acceleration limits are in metres per second squared")
         _check_rating(link.joint.velocity_limit_deg_s, f"{where}.joint.velocity_limit_deg_s", "give the joint's top speed in deg/s, e.g. 180", PLAUSIBLE_ANGULAR_SPEED_DEG_S, "deg/s: velocity limits are in degrees per second")
         _check_rating(link.joint.acceleration_limit_deg_s2, f"{where}.joint.acceleration_limit_deg_s2", "give the joint's top acceleration in deg/s^2, e.g. 2000", PLAUSIBLE_ANGULAR_ACCELERATION_DEG_S2, "deg/s^2: acceleration limits are in degrees per second squared")
         for k, value in enumerate(link.joint.offset):
@@ -603,13 +652,19 @@ def check_spec(spec: Spec) -> None:
         if act.name in names:
             raise SpecError(f"{where}.name", f"actuator '{shown(act.name)}' is defined twice", "give each actuator a unique name")
         names.add(act.name)
-        if isinstance(act, RotaryActuatorSpec):
+        if isinstance(act, (RotaryActuatorSpec, PrismaticActuatorSpec)):
             if act.joint not in joint_names:
                 raise SpecError(f"{where}.joint", f"unknown joint '{shown(act.joint)}'", f"use one of {joint_names}")
+            _check_joint_driven(spec.links[joint_names.index(act.joint)].joint, act, where)
             actuated.add(act.joint)
-            _check_servo_ratings(act, where)
+            if isinstance(act, RotaryActuatorSpec):
+                _check_servo_ratings(act, where)
+            else:
+                _check_rating(act.max_speed, f"{where}.max_speed", "give the motor's top speed in m/s, e.g. 0.25", (0.0, PLAUSIBLE_LINEAR_SPEED_M_S), "m/s: speeds are in metres per second (was it meant in mm/s?)")
+                _check_rating(act.max_force, f"{where}.max_force", "give the motor's peak force in N", (0.0, PLAUSIBLE_FORCE_N), "N: forces are in newtons")
         elif isinstance(act, FourBarActuatorSpec):
             _check_fourbar(spec, act, where, joint_names, scalar, point)
+            _check_joint_driven(spec.links[joint_names.index(act.joint)].joint, act, where)
             _check_servo_ratings(act, where)
             _check_min_moment_arm(act, where)
         else:
@@ -693,6 +748,8 @@ def _check_sizes(spec: Spec) -> None:
     _check_magnitudes(spec, "", "")
     for i, link in enumerate(spec.links):
         joint = link.joint
+        if joint.prismatic and None not in (joint.lower, joint.upper) and 0 < joint.upper - joint.lower < MIN_STROKE_M:
+            raise SpecError(f"links[{i}].joint", f"its range [{joint.lower}, {joint.upper}] m is shorter than {MIN_STROKE_M} m", "give the limits in m (the motion keeps 0.1 mm inside both ends)")
         if joint.upper_deg - joint.lower_deg < MIN_RANGE_DEG and joint.upper_deg > joint.lower_deg:
             raise SpecError(f"links[{i}].joint", f"its range [{joint.lower_deg}, {joint.upper_deg}] deg is narrower than {MIN_RANGE_DEG} deg", "widen it (the motion keeps 0.1 mrad inside both limits)")
         # A length parameter can grow to its upper bound, and the box's mass with it.
@@ -758,6 +815,32 @@ def _check_rating(value: float | None, where: str, fix: str, plausible: tuple[fl
     low, high = plausible
     if value < low or value > high:
         warnings.warn(f"{where} = {value} looks like a unit mistake: it is in {unit}", SpecWarning, stacklevel=3)
+
+
+def _check_joint_kind(joint: JointSpec, where: str) -> None:
+    """A revolute joint takes its limits in degrees, a prismatic one in metres: never the other's."""
+    defaults = {"lower_deg": -180.0, "upper_deg": 180.0}
+    if joint.prismatic:
+        wrong = [f for f in REVOLUTE_ONLY_FIELDS if getattr(joint, f) is not None and getattr(joint, f) != defaults.get(f)]
+        if wrong:
+            raise SpecError(f"{where}.{wrong[0]}", "is a revolute joint's limit (degrees), but this joint is prismatic", f"give {wrong[0].removesuffix('_deg_s2').removesuffix('_deg_s').removesuffix('_deg')} in metres (m, m/s, m/s^2) instead")
+        for field in ("lower", "upper"):
+            if getattr(joint, field) is None:
+                raise SpecError(f"{where}.{field}", "is missing: a prismatic joint needs its position range", "give lower and upper in m")
+        if joint.lower >= joint.upper:
+            raise SpecError(f"{where}.lower", "is not below upper", "fix the joint limits (m)")
+    else:
+        wrong = [f for f in PRISMATIC_ONLY_FIELDS if getattr(joint, f) is not None]
+        if wrong:
+            raise SpecError(f"{where}.{wrong[0]}", "is a prismatic joint's limit (metres), but this joint is revolute", f"give {wrong[0]}{'_deg_s' if wrong[0] == 'velocity_limit' else '_deg_s2' if wrong[0] == 'acceleration_limit' else '_deg'} in degrees, or set type: prismatic")
+
+
+def _check_joint_driven(joint: JointSpec, act, where: str) -> None:
+    """A servo or four-bar turns a revolute joint; a prismatic actuator pushes a prismatic one."""
+    if isinstance(act, PrismaticActuatorSpec) and not joint.prismatic:
+        raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' is revolute, and a prismatic actuator pushes along a prismatic joint", "use type: rotary for a revolute joint")
+    if not isinstance(act, PrismaticActuatorSpec) and joint.prismatic:
+        raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' is prismatic, and a {act.type} actuator turns a revolute joint", "use type: prismatic (a linear motor along the joint)")
 
 
 def _check_servo_ratings(act: RotaryActuatorSpec | FourBarActuatorSpec, where: str) -> None:

@@ -27,7 +27,6 @@ import numpy as np
 
 from comorph.problem.problem import CoDesignProblem
 
-LENGTH_COORDINATES = {"base_x", "base_y", "base_z"}  # metres; every other coordinate is an angle
 DEFAULT_RATE_HZ = 1000.0  # rows per second of motion
 
 
@@ -42,11 +41,11 @@ def motion_columns(problem: CoDesignProblem, x: np.ndarray, rate_hz: float = DEF
     columns = {"time_s": times}
     for name, values in (("q", q), ("qd", qd), ("qdd", qdd)):
         for j, coordinate in enumerate(robot.coordinate_names):
-            unit = "m" if coordinate in LENGTH_COORDINATES else "rad"
+            unit = "m" if robot.coordinate_is_length[j] else "rad"
             unit += {"q": "", "qd": "_per_s", "qdd": "_per_s2"}[name]
             columns[f"{coordinate}_{name}_{unit}"] = values[:, j]
     for k, actuator in enumerate(robot.actuators):
-        unit = "force_N" if actuator.kind == "linear" else "torque_N_m"
+        unit = "force_N" if actuator.exerts_force else "torque_N_m"
         columns[f"{actuator.name}_{unit}"] = tau[:, k]
     for column, k in enumerate(robot.linear_actuator_indices):
         columns[f"{robot.actuator_names[k]}_length_m"] = lengths[:, column]

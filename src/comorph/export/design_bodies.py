@@ -23,9 +23,10 @@ class LinkBody:
     name: str
     parent: str  # a link name or the base's name
     joint_name: str
+    joint_type: str  # "revolute" or "prismatic"
     joint_axis: np.ndarray  # unit vector in the joint frame (the link frame at q = 0, after joint_rotation)
-    joint_lower: float  # rad
-    joint_upper: float  # rad
+    joint_lower: float  # rad (m for a prismatic joint)
+    joint_upper: float  # rad (m)
     joint_origin: np.ndarray  # joint position in the parent frame
     joint_rotation: np.ndarray  # (3, 3) fixed rotation of the joint frame in the parent frame
     joint_rpy: np.ndarray  # the same as URDF roll, pitch, yaw (rad)
@@ -53,7 +54,10 @@ class LinearActuatorBody:
 
 
 @dataclass(frozen=True)
-class RotaryActuatorBody:
+class JointMotorBody:
+    """A motor acting on its joint's own coordinate: a servo on a revolute joint (torque), or a
+    linear motor along a prismatic joint (force)."""
+
     name: str
     joint_name: str
 
@@ -93,7 +97,7 @@ class BaseBody:
     inertia_com: np.ndarray  # (3, 3) about the centre of mass, base axes
 
 
-ActuatorBody = LinearActuatorBody | RotaryActuatorBody | FourBarBody
+ActuatorBody = LinearActuatorBody | JointMotorBody | FourBarBody
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,7 @@ def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
                 name=link.name,
                 parent=link.parent,
                 joint_name=link.joint.name,
+                joint_type=link.joint.type,
                 joint_axis=np.asarray(robot.joint_axis[i], dtype=float),
                 joint_lower=float(robot.joint_lower[robot.n_base + i]),  # the base coordinates come first
                 joint_upper=float(robot.joint_upper[robot.n_base + i]),
@@ -152,12 +157,12 @@ def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
         if kind == "linear":
             ends = [point(p.link, p.anchor, p.offset) for p in (act.attach_from, act.attach_to)]
             actuators.append(LinearActuatorBody(act.name, float(act.body_length), float(act.stroke), *ends))
-        elif kind == "rotary":
-            actuators.append(RotaryActuatorBody(act.name, act.joint))
+        elif kind in ("rotary", "prismatic"):
+            actuators.append(JointMotorBody(act.name, act.joint))
         elif kind == "fourbar":
             actuators.append(_fourbar_body(robot, act, evaluate, point))
         else:
-            raise ComorphError(f"actuators[{k}] ({act.name}): {kind} actuators cannot be exported; URDF and MJCF export supports rotary, linear and four-bar actuators")
+            raise ComorphError(f"actuators[{k}] ({act.name}): {kind} actuators cannot be exported; URDF and MJCF export supports rotary, prismatic, linear and four-bar actuators")
     end_effectors = {ee.name: point(ee.link, ee.anchor, ee.offset) for ee in spec.end_effectors}
     floating_base = _base_body(robot, design) if robot.floating else None
     return DesignBodies(spec.name, spec.base.name, robot.gravity.copy(), links, actuators, end_effectors, floating_base)

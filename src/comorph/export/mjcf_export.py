@@ -1,4 +1,4 @@
-"""MJCF (MuJoCo) of one design: nested bodies with explicit inertia, box geoms, hinge joints, actuators.
+"""MJCF (MuJoCo) of one design: nested bodies with explicit inertia, box geoms, hinge and slide joints, actuators.
 
 - Each link is a body at its joint origin, turned by the joint's fixed rotation (`quat`), with an explicit
   `<inertial>` (mass, centre of mass, full inertia about it: box plus payloads) and a box geom.
@@ -10,7 +10,7 @@
 - A floating base is a body with a `<freejoint>`: MuJoCo's qpos is (x, y, z, quaternion w x y z),
   its qvel the linear velocity of the base origin in world and the angular velocity in base axes
   (comorph.export.mujoco_state maps comorph's x, y, z, yaw, pitch, roll onto these).
-- A rotary actuator is a `<motor>` on its joint. A linear actuator is a spatial tendon between two
+- A rotary actuator is a `<motor>` on its hinge, a prismatic joint's motor a `<motor>` on its slide joint (a force). A linear actuator is a spatial tendon between two
   sites at its attachment points with a `<motor>` on the tendon (gear 1): MuJoCo's tendon length is
   the distance between the sites, its moment arm d(length)/dq is comorph's moment-arm column, and
   a positive control force acts along +d(length), i.e. extends the actuator, as comorph's positive
@@ -269,7 +269,7 @@ def _append_bar(body: ET.Element, joint: str, axis: np.ndarray, tip: np.ndarray,
 def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict, feet: list[str], meshes: dict) -> None:
     body = ET.SubElement(parent, "body", {"name": link.name, "pos": vector(link.joint_origin), "quat": vector(rotation_quaternion(link.joint_rotation))})
     _append_inertial(body, link.mass, link.com, link.inertia_com)
-    ET.SubElement(body, "joint", {"name": link.joint_name, "type": "hinge", "axis": vector(link.joint_axis), "range": vector([link.joint_lower, link.joint_upper])})
+    ET.SubElement(body, "joint", {"name": link.joint_name, "type": "slide" if link.joint_type == "prismatic" else "hinge", "axis": vector(link.joint_axis), "range": vector([link.joint_lower, link.joint_upper])})
     ET.SubElement(body, "geom", {"type": "box", "pos": vector([link.length / 2, 0.0, 0.0]), "size": vector([link.length / 2, link.width / 2, link.height / 2]), **_box_group(meshes.get(link.name))})
     _append_meshes(body, meshes.get(link.name, []))
     _append_contents(body, link.name, bodies, sites, feet, meshes)

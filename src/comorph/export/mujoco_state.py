@@ -4,7 +4,7 @@
   (R_WB = Rz Ry Rx) its quaternion (w, x, y, z). MuJoCo's free-joint velocity is the base origin's
   linear velocity in world, so it is (x', y', z') as is, and the angular velocity in base axes,
   omega = B(pitch, roll) (yaw', pitch', roll') (checked against mj_integratePos in the tests).
-- Joints are hinges with one qpos and one dof each (their addresses differ once a free joint
+- Joints are hinges or slides (prismatic) with one qpos and one dof each (their addresses differ once a free joint
   takes seven qpos and six dofs).
 - A four-bar adds two hinges: the crank's angle is comorph's servo angle, the coupler's closes
   the loop, found from MuJoCo's own kinematics so that the coupler tip meets the rocker point.

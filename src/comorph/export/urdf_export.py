@@ -1,8 +1,8 @@
-"""URDF of one design: box links with their exact inertia, revolute joints with limits, actuators.
+"""URDF of one design: box links with their exact inertia, revolute and prismatic joints with limits, actuators.
 
 Link frames are comorph's: the joint origin in the parent frame, turned by the joint's fixed
 `rpy_deg` (URDF's own `<origin rpy>` convention); the inertial block is the box plus the payloads that link holds, about
-their common centre of mass. A rotary actuator becomes a standard `<transmission>`. URDF has
+their common centre of mass. A rotary actuator, and a prismatic joint's motor, becomes a standard `<transmission>`. URDF has
 no element for a linear actuator between two links, so each is written as a
 `<comorph:linear_actuator>` block (namespace `urn:comorph`) that URDF parsers ignore, and so
 is the gravity vector (`<comorph:gravity>`), which URDF cannot carry either.
@@ -29,8 +29,8 @@ import numpy as np
 from comorph.export.design_bodies import (
     DesignBodies,
     FourBarBody,
+    JointMotorBody,
     LinearActuatorBody,
-    RotaryActuatorBody,
     design_bodies,
 )
 from comorph.export.visuals import PlacedMesh, placed_meshes
@@ -43,7 +43,7 @@ COMORPH_NAMESPACE = "urn:comorph"
 
 @dataclass(frozen=True)
 class JointRatings:
-    """URDF's required `<limit effort velocity>` per joint (N·m, rad/s), in robot joint order."""
+    """URDF's required `<limit effort velocity>` per joint (N·m, rad/s; N, m/s on a prismatic joint), in robot joint order."""
 
     effort: np.ndarray
     velocity: np.ndarray
@@ -96,7 +96,7 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
         _append_inertial(element, link.mass, link.com, link.inertia_com)
         _append_box(element, [link.length / 2, 0.0, 0.0], [link.length, link.width, link.height], meshes.get(link.name, []))
     for i, link in enumerate(bodies.links):
-        joint = ET.SubElement(root, "joint", {"name": link.joint_name, "type": "revolute"})
+        joint = ET.SubElement(root, "joint", {"name": link.joint_name, "type": link.joint_type})
         ET.SubElement(joint, "parent", {"link": link.parent})
         ET.SubElement(joint, "child", {"link": link.name})
         ET.SubElement(joint, "origin", {"xyz": vector(link.joint_origin), "rpy": vector(link.joint_rpy)})
@@ -141,7 +141,7 @@ def _append_actuators(root: ET.Element, bodies: DesignBodies) -> None:
     linear = [a for a in bodies.actuators if isinstance(a, LinearActuatorBody)]
     fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
     for act in bodies.actuators:
-        if not isinstance(act, RotaryActuatorBody):
+        if not isinstance(act, JointMotorBody):
             continue
         transmission = ET.SubElement(root, "transmission", {"name": f"{act.name}_transmission"})
         ET.SubElement(transmission, "type").text = "transmission_interface/SimpleTransmission"

@@ -162,17 +162,18 @@ def _closing_side(robot: Robot, arms_at: ca.Function, reference: np.ndarray, ind
 def actuator_rate_limits(robot: Robot) -> list[RateLimit]:
     """Speed limits of the actuators that have one; a set is listed only if it has rows:
 
-    - "actuator_speed": dl/dt = (dl/dq) qd (m/s) of every linear actuator with a max_speed,
-      within [-max_speed, max_speed];
+    - "actuator_speed": dl/dt = (dl/dq) qd (m/s) of every linear actuator, and the joint speed of
+      every prismatic joint's motor, with a max_speed, within [-max_speed, max_speed];
     - "servo_speed": the servo's speed (rad/s) of every rotary actuator (its joint's qd) and
       four-bar (the crank's, (d servo angle/dq) qd) with a no_load_speed, within
       [-no_load_speed, no_load_speed]. The torque-speed line itself couples this speed with
       the actuator's force variable: |tau| <= stall_torque (1 - |speed| / no_load_speed)."""
     limits = []
-    linear = [k for k in robot.linear_actuator_indices if np.isfinite(robot.max_speed[k])]
+    linear = [k for k, a in enumerate(robot.actuators) if a.exerts_force and np.isfinite(robot.max_speed[k])]
     if linear:
         jacobian = robot.actuator_length_jacobian
-        rows = [jacobian[robot.linear_actuator_indices.index(k), :] @ robot.qd for k in linear]
+        # A prismatic joint's motor moves at its joint's speed; a linear actuator at dl/dt.
+        rows = [robot.qd[robot.actuators[k].joint_index] if robot.actuators[k].kind == "prismatic" else jacobian[robot.linear_actuator_indices.index(k), :] @ robot.qd for k in linear]
         speed = robot.max_speed[linear]
         limits.append(RateLimit("actuator_speed", "speed", ca.vertcat(*rows), -speed, speed, [robot.actuator_names[k] for k in linear], tuple(linear)))
     servos = [k for k, a in enumerate(robot.actuators) if a.kind in ("rotary", "fourbar") and np.isfinite(robot.no_load_speed[k])]

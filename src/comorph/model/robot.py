@@ -16,7 +16,7 @@ import numpy as np
 from comorph.errors import SpecError
 from comorph.model.fourbar import crank_tip, plane_basis, servo_angle
 from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis, rpy_rotation
-from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, Spec, inertia_matrix
+from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, PrismaticActuatorSpec, Spec, inertia_matrix, joint_pose_coordinates
 
 
 @dataclass(frozen=True)
@@ -31,8 +31,8 @@ class DesignParameter:
 @dataclass(frozen=True)
 class Actuator:
     name: str
-    kind: str  # "rotary", "linear" or "fourbar"
-    joint_index: int | None = None  # rotary and fourbar: the coordinate of q it drives
+    kind: str  # "rotary", "linear", "fourbar" or "prismatic" (a linear motor along a prismatic joint)
+    joint_index: int | None = None  # rotary, fourbar and prismatic: the coordinate of q it drives
     length_lower: float | None = None  # linear: body length
     length_upper: float | None = None  # linear: body length + stroke
     servo_lower: float | None = None  # fourbar: servo angle range (rad)
@@ -40,7 +40,7 @@ class Actuator:
     toggle_cosine: float | None = None  # fourbar: |cos(alpha)| must stay below this
     # Ratings (SI; None: not given or not applicable). Servos (rotary, fourbar): the torque-speed
     # line |torque| <= stall_torque (1 - |speed| / no_load_speed) and a torque limit; linear: the
-    # top speed of its length and its peak force. Linear and fourbar: the least moment arm.
+    # top speed of its length and its peak force (prismatic: of its joint). Linear and fourbar: the least moment arm.
     stall_torque: float | None = None  # N m
     no_load_speed: float | None = None  # rad/s
     torque_limit: float | None = None  # N m
@@ -50,12 +50,17 @@ class Actuator:
 
     @property
     def unit(self) -> str:
-        """A linear actuator exerts a force (N), a servo a torque (N m)."""
-        return "N" if self.kind == "linear" else "N m"
+        """A linear or prismatic actuator exerts a force (N), a servo a torque (N m)."""
+        return "N" if self.exerts_force else "N m"
+
+    @property
+    def exerts_force(self) -> bool:
+        return self.kind in ("linear", "prismatic")
 
 
 class Robot:
-    """A fixed-base kinematic tree of box links driven by rotary and linear actuators.
+    """A kinematic tree of box links on revolute and prismatic joints, driven by rotary, linear,
+    four-bar and prismatic actuators.
 
     Immutable after construction; numeric evaluation goes through the CasADi functions
     (`inverse_dynamics`, `end_effector_positions`, `actuator_lengths`, `moment_arms`).
@@ -82,13 +87,16 @@ class Robot:
         # in the rotated frame, so in the parent frame it is R_origin @ axis.
         self.joint_origin_rotation = [rpy_rotation(link.joint.rpy_deg) for link in spec.links]
         self.joint_axis_in_parent = [R @ a for R, a in zip(self.joint_origin_rotation, self.joint_axis)]
+        self.prismatic = [link.joint.prismatic for link in spec.links]  # per link: slides (m) rather than turns (rad)
+        # Per coordinate of q: True where it is a length (base x, y, z and prismatic joints), False for an angle.
+        self.coordinate_is_length = np.array(([True] * 3 + [False] * 3 if self.floating else []) + self.prismatic, dtype=bool)
         self.coordinate_names = (BASE_COORDINATES if self.floating else []) + self.joint_names
         # Bounds of every coordinate of q (base first); joint_index(i) is link i's position in q.
         pitch = np.deg2rad(spec.base.pitch_limit_deg)
         base_lower = [-np.inf] * 4 + [-pitch, -np.inf] if self.floating else []
         base_upper = [np.inf] * 4 + [pitch, np.inf] if self.floating else []
-        self.joint_lower = np.array(base_lower + list(np.deg2rad([l.joint.lower_deg for l in spec.links])))
-        self.joint_upper = np.array(base_upper + list(np.deg2rad([l.joint.upper_deg for l in spec.links])))
+        self.joint_lower = np.array(base_lower + [l.joint.lower if l.joint.prismatic else np.deg2rad(l.joint.lower_deg) for l in spec.links], dtype=float)
+        self.joint_upper = np.array(base_upper + [l.joint.upper if l.joint.prismatic else np.deg2rad(l.joint.upper_deg) for l in spec.links], dtype=float)
         self.end_effector_names = [ee.name for ee in spec.end_effectors]
         self.actuators = [_actuator(a, self.joint_names, self.n_base) for a in spec.actuators]
         self.actuator_names = [a.name for a in self.actuators]
@@ -97,8 +105,8 @@ class Robot:
         self.fourbar_indices = [k for k, a in enumerate(self.actuators) if a.kind == "fourbar"]
         # Rate limits of q (nq,), SI, np.inf for the floating-base coordinates and where none is given.
         base_rates = [np.inf] * self.n_base
-        self.joint_velocity_limit = np.array(base_rates + [_radians(l.joint.velocity_limit_deg_s) for l in spec.links])
-        self.joint_acceleration_limit = np.array(base_rates + [_radians(l.joint.acceleration_limit_deg_s2) for l in spec.links])
+        self.joint_velocity_limit = np.array(base_rates + [_rate(l.joint, "velocity_limit") for l in spec.links])
+        self.joint_acceleration_limit = np.array(base_rates + [_rate(l.joint, "acceleration_limit") for l in spec.links])
         # Actuator ratings (na,), SI, np.inf where not given or not applicable (see Actuator).
         self.stall_torque = self._rating("stall_torque")  # N m
         self.no_load_speed = self._rating("no_load_speed")  # rad/s
@@ -120,7 +128,7 @@ class Robot:
         """(na,) bound on |tau_k| in each actuator's own unit (N m for a servo, N for a linear
         actuator): torque_limit for servos, max_force for linear actuators, np.inf where none.
         The stall torque bounds it as well, through the torque-speed line."""
-        return np.where([a.kind == "linear" for a in self.actuators], self.max_force, self.torque_limit)
+        return np.where([a.exerts_force for a in self.actuators], self.max_force, self.torque_limit)
 
     # ---- symbolic building blocks -------------------------------------------------
 
@@ -128,7 +136,10 @@ class Robot:
         return self.q[self.n_base + link_index]
 
     def joint_rotation(self, link_index: int) -> ca.SX:
-        """R_PL of link i in its parent's frame: the joint's fixed origin rotation, then its turn."""
+        """R_PL of link i in its parent's frame: the joint's fixed origin rotation, then its turn
+        (none for a prismatic joint)."""
+        if self.prismatic[link_index]:
+            return ca.SX(ca.DM(self.joint_origin_rotation[link_index]))
         turn = rotation_about_axis(self.joint_axis[link_index], self.joint_coordinate(link_index))
         if not any(self.spec.links[link_index].joint.rpy_deg):
             return turn  # no fixed rotation: keep the expression graph as small as before
@@ -187,12 +198,21 @@ class Robot:
             point = point + ca.vertcat(self.link_length(link_name), 0, 0)
         return point
 
+    def joint_translation(self, link_index: int) -> ca.SX:
+        """r_PL, link i's origin in its parent's frame: the joint's place (anchor + offset), slid
+        along its axis by q for a prismatic joint."""
+        link = self.spec.links[link_index]
+        origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
+        if self.prismatic[link_index]:
+            origin = origin + ca.DM(self.joint_axis_in_parent[link_index]) * self.joint_coordinate(link_index)
+        return origin
+
     @cached_property
     def _link_poses(self) -> list[tuple[ca.SX, ca.SX]]:
         """(R_WL, p_WL) of every link frame, as SX in q and p."""
         poses = []
-        for i, link in enumerate(self.spec.links):
-            origin = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
+        for i in range(len(self.spec.links)):
+            origin = self.joint_translation(i)
             rotation = self.joint_rotation(i)
             if self.parent[i] < 0:
                 R_WP, p_WP = self.base_pose
@@ -255,9 +275,9 @@ class Robot:
         else:
             base_omega, base_alpha, base_acceleration = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX(-self.gravity)
         omega, domega, dv, R_PL, r_PL = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
-        for i, link in enumerate(self.spec.links):
+        for i in range(n):
             R_PL[i] = self.joint_rotation(i)
-            r_PL[i] = self.local_point(link.parent, link.joint.anchor, link.joint.offset)
+            r_PL[i] = self.joint_translation(i)
             axis = ca.DM(self.joint_axis[i])
             qd, qdd = self.qd[self.n_base + i], self.qdd[self.n_base + i]
             if self.parent[i] < 0:
@@ -266,9 +286,15 @@ class Robot:
                 j = self.parent[i]
                 w_P, dw_P, dv_P = omega[j], domega[j], dv[j]
             E = R_PL[i].T
-            omega[i] = E @ w_P + axis * qd
-            domega[i] = E @ dw_P + axis * qdd + ca.cross(omega[i], axis * qd)
-            dv[i] = E @ (dv_P + ca.cross(dw_P, r_PL[i]) + ca.cross(w_P, ca.cross(w_P, r_PL[i])))
+            carried = E @ (dv_P + ca.cross(dw_P, r_PL[i]) + ca.cross(w_P, ca.cross(w_P, r_PL[i])))
+            if self.prismatic[i]:  # the child slides along the axis: no turn, Coriolis 2 w x v and a along it
+                omega[i] = E @ w_P
+                domega[i] = E @ dw_P
+                dv[i] = carried + 2 * ca.cross(omega[i], axis * qd) + axis * qdd
+            else:
+                omega[i] = E @ w_P + axis * qd
+                domega[i] = E @ dw_P + axis * qdd + ca.cross(omega[i], axis * qd)
+                dv[i] = carried
 
         def body_wrench(mass_properties, w, dw, a):
             mass, h, inertia = mass_properties
@@ -281,7 +307,7 @@ class Robot:
         base_force, base_moment = body_wrench(self.base_mass_properties, base_omega, base_alpha, base_acceleration) if self.floating else (ca.SX.zeros(3), ca.SX.zeros(3))
         tau = [None] * n
         for i in reversed(range(n)):
-            tau[i] = ca.dot(ca.DM(self.joint_axis[i]), moment[i])
+            tau[i] = ca.dot(ca.DM(self.joint_axis[i]), force[i] if self.prismatic[i] else moment[i])
             f_P = R_PL[i] @ force[i]
             n_P = R_PL[i] @ moment[i] + ca.cross(r_PL[i], f_P)
             j = self.parent[i]
@@ -469,7 +495,7 @@ class Robot:
         tasks = [self.spec.task] if self.spec.tasks is None else list(self.spec.tasks.values())
         poses = [getattr(task, "initial_pose_deg", None) for task in tasks]
         pose = next((p for p in poses if p is not None), None)
-        joints = np.zeros(self.nq - self.n_base) if pose is None else np.deg2rad(np.asarray(pose, dtype=float))
+        joints = np.zeros(self.nq - self.n_base) if pose is None else joint_pose_coordinates(self.spec, pose)
         return np.concatenate([np.zeros(self.n_base), joints])
 
     @cached_property
@@ -482,7 +508,7 @@ class Robot:
         dl_dq = ca.jacobian(self.actuator_length_expression, self.q) if self.linear_actuator_indices else None
         dservo_dq = ca.jacobian(self.servo_angle_expression, self.q) if self.fourbar_indices else None
         for k, act in enumerate(self.actuators):
-            if act.kind == "rotary":
+            if act.kind in ("rotary", "prismatic"):  # a servo's torque or a joint motor's force is the joint's own
                 column = ca.SX.zeros(self.nv)
                 column[act.joint_index] = 1
             elif act.kind == "fourbar":
@@ -504,7 +530,7 @@ class Robot:
 
     @cached_property
     def joint_origins(self) -> ca.Function:
-        """Position of every joint in its parent's frame (n x 3), a function of the design."""
+        """Position of every joint in its parent's frame (n x 3) at q = 0, a function of the design."""
         rows = [self.local_point(l.parent, l.joint.anchor, l.joint.offset).T for l in self.spec.links]
         return ca.Function("joint_origins", [self.p], [ca.vertcat(*rows)], ["p"], ["origins"])
 
@@ -551,8 +577,12 @@ def _cross_in_plane(a: ca.SX, b: ca.SX, basis: tuple[np.ndarray, np.ndarray]) ->
     return ca.dot(u, a) * ca.dot(v, b) - ca.dot(v, a) * ca.dot(u, b)
 
 
-def _radians(value: float | None) -> float:
-    """A rate in degrees (per s or s^2) in radians; np.inf for none."""
+def _rate(joint, field: str) -> float:
+    """A joint's velocity or acceleration limit in SI (rad or m per s or s^2); np.inf for none."""
+    if joint.prismatic:
+        value = getattr(joint, field)
+        return np.inf if value is None else float(value)
+    value = getattr(joint, field + ("_deg_s" if field == "velocity_limit" else "_deg_s2"))
     return np.inf if value is None else float(np.deg2rad(value))
 
 
@@ -577,6 +607,8 @@ def _actuator(spec, joint_names: list[str], n_base: int) -> Actuator:
             toggle_cosine=float(np.cos(np.deg2rad(spec.toggle_margin_deg))),
             min_moment_arm=spec.min_moment_arm, **_servo_ratings(spec),
         )
+    if isinstance(spec, PrismaticActuatorSpec):
+        return Actuator(spec.name, "prismatic", joint_index=n_base + joint_names.index(spec.joint), max_speed=spec.max_speed, max_force=spec.max_force)
     return Actuator(spec.name, "rotary", joint_index=n_base + joint_names.index(spec.joint), **_servo_ratings(spec))
 
 

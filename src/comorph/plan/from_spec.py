@@ -14,7 +14,7 @@ from comorph.plan.gaits import gait_plan
 from comorph.plan.motion_plan import MotionPlan
 from comorph.plan.plan_file import read_plan_file
 from comorph.plan.rolling import MIRROR, roll_plan
-from comorph.spec import RollGaitSpec, Spec
+from comorph.spec import RollGaitSpec, Spec, joint_pose_coordinates
 
 
 def _check_plan_file_feet(spec: Spec, generated, path: Path) -> None:
@@ -34,7 +34,7 @@ def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None, robot=N
         raise ValueError("plan_from_spec needs a single-task spec: use spec.single_task(name) for each of spec.tasks")
     task = spec.task
     dt = task.duration / (task.frames - 1)
-    seed = None if task.initial_pose_deg is None else np.deg2rad(task.initial_pose_deg)
+    seed = None if task.initial_pose_deg is None else joint_pose_coordinates(spec, task.initial_pose_deg)
     targets = {name: np.asarray(rows, dtype=float) for name, rows in task.targets.items()}
     contacts = {name: np.asarray(v, dtype=bool) for name, v in task.contacts.items()}
     base_position = None if task.base_position is None else np.asarray(task.base_position, dtype=float)

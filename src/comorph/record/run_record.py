@@ -32,7 +32,7 @@ from comorph.problem.multitask import MultiTaskProblem
 from comorph.problem.problem import CoDesignProblem
 from comorph.record.run_directory import RunLock, lock_owner, prepare_run_directory, process_identity
 from comorph.solve.options import IterationRecord, OptimizeOptions, OptimizeResult
-from comorph.spec import Spec, spec_to_dict
+from comorph.spec import Spec, joint_pose_in_spec_units, spec_to_dict
 from comorph.version import __version__
 
 # Files that later stages write into a run directory about its points (verify/, replay/).
@@ -157,7 +157,7 @@ def design_spec(spec: Spec, problem: CoDesignProblem | MultiTaskProblem, x: np.n
         bounds["value"] = float(np.clip(value, bounds["lower"], bounds["upper"]))
     tasks = data["tasks"] if spec.multi_task else {"task": data["task"]}
     for name, task_problem in problem.task_problems.items():
-        tasks[name]["initial_pose_deg"] = np.rad2deg(task_problem.layout.q(x)[0, task_problem.robot.n_base :]).round(9).tolist()
+        tasks[name]["initial_pose_deg"] = joint_pose_in_spec_units(spec, task_problem.layout.q(x)[0, task_problem.robot.n_base :]).round(9).tolist()
     return data
 
 

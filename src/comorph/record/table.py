@@ -16,7 +16,7 @@ from rich.table import Table
 
 from comorph.record.run_record import load_run
 from comorph.solve.options import effort_number
-from comorph.spec import LinearActuatorSpec, Spec, load_spec
+from comorph.spec import Spec, actuator_unit, load_spec
 
 MM_PER_M = 1000.0  # design parameters are lengths in m; tables show them in mm
 
@@ -32,7 +32,7 @@ def run_label(run: dict) -> str:
 
 def actuator_units(spec: Spec) -> dict[str, str]:
     """Per actuator the unit of its effort: N for a linear actuator, N m for a servo."""
-    return {a.name: "N" if isinstance(a, LinearActuatorSpec) else "N m" for a in spec.actuators}
+    return {a.name: actuator_unit(a) for a in spec.actuators}
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from comorph.export.csv_export import LENGTH_COORDINATES
 from comorph.export.mjcf_export import contacts_of
 from comorph.model import actuator_limits as actuator_limits_module
 from comorph.model.actuator_limits import actuator_limits
@@ -119,7 +118,7 @@ def check_limits(problem: CoDesignProblem, x: np.ndarray, dynamics: DenseDynamic
         return tolerances.relative * abs(bound)
 
     checks = []
-    joint_units = ["m" if n in LENGTH_COORDINATES else "rad" for n in names]
+    joint_units = ["m" if is_length else "rad" for is_length in robot.coordinate_is_length]  # base x, y, z and prismatic joints: m
     for unit, coordinates in (("rad", [j for j, u in enumerate(joint_units) if u == "rad"]), ("m", [j for j, u in enumerate(joint_units) if u == "m"])):
         tolerance = tolerances.angle if unit == "rad" else tolerances.length
         checks.append(two_sided("joint_limits", unit, times, dynamics.q[:, coordinates], robot.joint_lower[coordinates], robot.joint_upper[coordinates], [names[j] for j in coordinates], tolerance))

@@ -19,7 +19,7 @@ from comorph.model.robot import Robot
 from comorph.record.run_record import load_history, load_run
 from comorph.record.table import MM_PER_M, ComparedRun, comparison_columns, effort_label, run_label
 from comorph.solve.options import OptimizeOptions, effort_number, effort_text
-from comorph.spec import LinearActuatorSpec, Spec
+from comorph.spec import LinearActuatorSpec, Spec, actuator_unit
 
 # The paper's colours: initial red, motion optimised green, design optimised blue.
 POINT_COLOURS = {"initial": "tab:red", "motion optimised": "tab:green", "design optimised": "tab:blue"}
@@ -64,7 +64,7 @@ def run_chain(directory: str | Path) -> list[RunStretch]:
 def effort_unit(spec: Spec, actuator: str) -> tuple[str, str]:
     """(quantity, unit): a linear actuator's force in N, every servo's torque in N m."""
     act = next(a for a in spec.actuators if a.name == actuator)
-    return ("force", "N") if isinstance(act, LinearActuatorSpec) else ("torque", "N m")
+    return ("force", "N") if actuator_unit(act) == "N" else ("torque", "N m")
 
 
 def _point_colour(label: str, k: int) -> str:
