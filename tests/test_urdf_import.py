@@ -17,7 +17,7 @@ from comorph.errors import ComorphError, SpecError
 from comorph.export.urdf_export import urdf_text
 from comorph.model.robot import build_robot
 from comorph.model.urdf_import import UrdfError, import_urdf, imported
-from conftest import MANIPULATOR, random_design
+from conftest import MANIPULATOR, PRISMATIC_ARM, random_design
 from pinocchio_reference import assert_physical, floating_state
 
 DATA = Path(__file__).parent / "data"
@@ -96,6 +96,29 @@ def test_an_exported_manipulator_imports_back_to_the_same_dynamics(tmp_path):
         if not trial:  # attachment points are fixed numbers in the URDF, so only at the exported design
             assert np.allclose(robot.actuator_lengths(q, theirs).full(), original.actuator_lengths(q, ours).full(), atol=1e-12)
             assert np.allclose(robot.moment_arms(q, theirs).full(), original.moment_arms(q, ours).full(), atol=1e-12)
+
+
+def test_an_exported_arm_with_prismatic_joints_imports_back_to_the_same_robot(tmp_path):
+    """Prismatic joints export as <joint type="prismatic"> with their limits in m, their motors as
+    transmissions, and import back to prismatic joints with linear motors: the same dynamics,
+    kinematics, actuation and joint limits at the exported design (the export writes no ratings
+    unless asked for a motion's, so none come back)."""
+    original = build_robot(comorph.load_spec(PRISMATIC_ARM))
+    design = original.design_values
+    urdf = tmp_path / "prismatic_arm.urdf"
+    urdf.write_text(urdf_text(original, design))
+    overlay = {"end_effectors": [{"name": "tip", "link": "hand", "offset": [0.08, 0.0, 0.0]}], "task": {"frames": 3, "duration": 1.0}}
+    robot = imported_robot(urdf, overlay, tmp_path)
+    assert robot.joint_names == original.joint_names and robot.prismatic == original.prismatic
+    assert sorted((a.name, a.kind) for a in robot.actuators) == sorted((a.name, a.kind) for a in original.actuators)  # transmissions first, then the linear blocks
+    order = [robot.actuator_names.index(name) for name in original.actuator_names]
+    assert np.array_equal(robot.joint_lower, original.joint_lower) and np.array_equal(robot.joint_upper, original.joint_upper)
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        q, qd, qdd = random_state(original, rng)
+        assert np.allclose(robot.inverse_dynamics(q, qd, qdd, []).full(), original.inverse_dynamics(q, qd, qdd, design).full(), rtol=0, atol=1e-9)
+        assert np.allclose(robot.end_effector_positions(q, []).full(), original.end_effector_positions(q, design).full(), atol=1e-12)
+        assert np.allclose(robot.moment_arms(q, []).full()[:, order], original.moment_arms(q, design).full(), atol=1e-12)
 
 
 # ---- (b) a hand-written URDF against Pinocchio's reading of the same file -------------------------
@@ -418,21 +441,59 @@ SLIDING_TAIL = LEGGED.read_text().replace(
 )
 
 
-@pytest.mark.parametrize(("overlay_position", "held_at"), [(None, 0.02), (0.07, 0.07)])
-def test_a_prismatic_joint_is_held_fixed_where_the_overlay_says(overlay_position, held_at, tmp_path):
+@pytest.mark.parametrize(("overlay_prismatic", "held_at"), [("held", 0.02), ({"tail_spin": "held"}, 0.02), ({"tail_spin": 0.07}, 0.07)])
+def test_a_prismatic_joint_is_held_fixed_where_the_overlay_says(overlay_prismatic, held_at, tmp_path):
     """Held at 0 clamped into its limits (here the lower limit, 0.02 m), or where overlay.prismatic puts it."""
     urdf = tmp_path / "slider.urdf"
     urdf.write_text(with_camera(SLIDING_TAIL))
     overlay = legged_overlay("fixed")
     overlay["payloads"] = []  # the camera is in the URDF here
-    if overlay_position is not None:
-        overlay["prismatic"] = {"tail_spin": overlay_position}
+    overlay["prismatic"] = overlay_prismatic
     result = imported(urdf, write_overlay(tmp_path, overlay))
     assert result.held == {"tail_spin": pytest.approx(held_at)}
     assert [note for note in result.notes if note.startswith("joint 'tail_spin': prismatic, held fixed at")] and all("\n" not in n for n in result.notes)
     robot = build_robot(result.spec)
     assert "tail" not in robot.link_names  # merged into the torso where it is held
     assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
+
+
+def test_a_prismatic_joint_moves_with_a_linear_motor_by_default(tmp_path):
+    """The default: a prismatic joint of the spec (limits in m, its <limit velocity> in m/s), driven by
+    a linear motor along it whose max_force is the URDF's effort; the dynamics are Pinocchio's."""
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(with_camera(SLIDING_TAIL))
+    result = imported(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), "payloads": []}))
+    assert result.held == {}
+    tail = next(link for link in result.spec.links if link.name == "tail")
+    assert (tail.joint.type, tail.joint.lower, tail.joint.upper, tail.joint.velocity_limit) == ("prismatic", 0.02, 0.1, 0.5)
+    motor = next(a for a in result.spec.actuators if a.joint == "tail_spin")
+    assert (motor.type, motor.max_force) == ("prismatic", 30.0)
+    robot = build_robot(result.spec)
+    assert_matches_pinocchio(robot, pin.buildModelFromXML(urdf.read_text()))
+
+
+PRISMATIC_ARM_URDF = DATA / "prismatic_arm.urdf"
+
+
+def test_an_arm_mixing_revolute_and_prismatic_joints_has_pinocchios_dynamics_and_kinematics(tmp_path):
+    """Pinocchio reads the URDF itself: inverse dynamics at random states, and the flange (a fixed
+    joint's child, merged into the hand) where Pinocchio puts it."""
+    overlay = {"end_effectors": [{"name": "flange", "link": "flange", "offset": [0.0, 0.01, -0.02]}], "task": {"frames": 3, "duration": 1.0}}
+    result = imported(PRISMATIC_ARM_URDF, write_overlay(tmp_path, overlay))
+    robot = build_robot(result.spec)
+    assert robot.prismatic == [False, True, False, True, False]
+    assert [a.type for a in result.spec.actuators] == ["rotary", "prismatic", "rotary", "prismatic", "rotary"]
+    model = pin.buildModelFromUrdf(str(PRISMATIC_ARM_URDF))
+    assert_matches_pinocchio(robot, model)
+    assert list(model.names)[1:] == robot.joint_names and model.nq == robot.nq
+    data = model.createData()
+    frame = model.getFrameId("flange", pin.FrameType.BODY)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        q = rng.uniform(robot.joint_lower, robot.joint_upper)
+        pin.framesForwardKinematics(model, data, q)  # every joint has one coordinate here, in comorph's order
+        expected = data.oMf[frame].act(np.array([0.0, 0.01, -0.02]))
+        assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), expected, rtol=0, atol=1e-12)
 
 
 def test_a_prismatic_position_outside_its_limits_is_a_one_line_error(tmp_path):

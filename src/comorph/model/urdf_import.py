@@ -200,7 +200,7 @@ def _read_link(element: ET.Element, name: str, path: Path, notes: list[str]) -> 
     return UrdfLink(name, mass, xyz, R @ tensor @ R.T, visuals)  # URDF's inertia is in the inertial frame
 
 
-MOVING_TYPES = ("revolute", "continuous", "prismatic")  # prismatic joints are held fixed (see _Builder.hold)
+MOVING_TYPES = ("revolute", "continuous", "prismatic")
 
 
 def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str]) -> UrdfJoint:
@@ -208,7 +208,7 @@ def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str
     where = f"joint '{name}'"
     kind = element.get("type")
     if kind not in (*MOVING_TYPES, "fixed"):
-        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute and continuous joints, holds prismatic ones at a position and merges fixed ones); make it revolute, continuous, prismatic or fixed")
+        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute, continuous and prismatic joints and merges fixed ones); make it revolute, continuous, prismatic or fixed")
     mimic = None
     mimic_element = element.find("mimic")
     if mimic_element is not None and kind != "fixed":  # a fixed joint's <mimic> cannot move it: ignored
@@ -291,7 +291,9 @@ class Overlay(_Strict):
     design: dict[str, DesignEntry] = {}
     parameters: dict[str, ParameterSpec] = {}  # more parameters, e.g. for attachment points
     inertia_scaling: Literal["kept", "box"] | dict[str, Literal["kept", "box"]] = "kept"
-    prismatic: dict[str, float] = {}  # m: where a prismatic joint is held fixed (default: 0 clamped into its limits)
+    # Prismatic joints move, driven by a linear motor along them (default), or are held fixed: all
+    # of them (`held`: at 0 clamped into their limits), or per joint ({name: position in m, or held, or actuated}).
+    prismatic: Literal["actuated", "held"] | dict[str, float | Literal["actuated", "held"]] = "actuated"
     mimic: Literal["fixed", "free"] = "fixed"  # a <mimic> joint held where it follows its joint's zero (or held) position, or moving on its own
     rotary: Literal["all", "none"] | list[str] | None = None
     actuators: list[dict] | None = None
@@ -426,13 +428,20 @@ class _Builder:
 
     # -- joints held fixed: prismatic joints, and <mimic> joints unless the overlay frees them --
 
+    def _prismatic_choice(self, joint: UrdfJoint) -> float | str:
+        """'actuated', or the position (m) where the overlay holds this prismatic joint."""
+        choice = self.overlay.prismatic if isinstance(self.overlay.prismatic, str) else self.overlay.prismatic.get(joint.name, "actuated")
+        if choice == "held":
+            return float(np.clip(0.0, joint.lower, joint.upper))
+        return choice
+
     def _held_positions(self) -> dict[str, float]:
         joints = {j.name: j for j in self.urdf.joints}
-        for name, value in self.overlay.prismatic.items():
+        for name, value in ({} if isinstance(self.overlay.prismatic, str) else self.overlay.prismatic).items():
             joint = joints.get(name)
             if joint is None or joint.type != "prismatic":
                 raise SpecError(f"overlay.prismatic.{name}", "names no prismatic joint of the URDF", f"use one of {[j.name for j in self.urdf.joints if j.type == 'prismatic']}")
-            if not joint.lower <= value <= joint.upper:
+            if not isinstance(value, str) and not joint.lower <= value <= joint.upper:
                 raise SpecError(f"overlay.prismatic.{name}", f"{value} m is outside the joint's <limit> [{joint.lower:g}, {joint.upper:g}] m", "give a position within its limits")
         held: dict[str, float] = {}
 
@@ -444,19 +453,20 @@ class _Builder:
                 raise UrdfError(f"joint '{joint.name}': its <mimic> joints follow each other in a loop ({' -> '.join(chain)}); make one of them independent")
             where = f"joint '{joint.name}'"
             unit = "m" if joint.type == "prismatic" else "rad"
-            if joint.name in self.overlay.prismatic:
-                value = float(self.overlay.prismatic[joint.name])
+            choice = self._prismatic_choice(joint) if joint.type == "prismatic" else "actuated"
+            if joint.type == "prismatic" and not np.isfinite(joint.upper - joint.lower) and choice == "actuated":
+                value = 0.0  # a slide without a range: held where the URDF draws it
+                note = f"{where}: prismatic with no <limit> range (lower and upper 0), held fixed at 0 m; give lower < upper in m to let it move"
+            elif choice != "actuated":
+                value = float(choice)
                 note = f"{where}: prismatic, held fixed at {value:g} m (overlay.prismatic)"
-            elif joint.mimic is not None and (joint.type == "prismatic" or self.overlay.mimic == "fixed"):
+            elif joint.mimic is not None and self.overlay.mimic == "fixed":
                 master_name, multiplier, offset = joint.mimic
                 if master_name not in joints:
                     raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; name one of the URDF's <joint> elements, or let it move on its own with mimic: free in the overlay")
                 master = position(joints[master_name], (*chain, joint.name))
                 value = multiplier * (0.0 if master is None else master) + offset
-                note = f"{where}: <mimic> of '{master_name}', held fixed at {value:g} {unit} (where it is with '{master_name}' at {0.0 if master is None else master:g})" + ("" if joint.type == "prismatic" else "; overlay mimic: free lets it move on its own")
-            elif joint.type == "prismatic":
-                value = float(np.clip(0.0, joint.lower, joint.upper))
-                note = f"{where}: prismatic, held fixed at {value:g} m (0 within its limits; comorph has no prismatic joint; overlay.prismatic.{joint.name} sets the position)"
+                note = f"{where}: <mimic> of '{master_name}', held fixed at {value:g} {unit} (where it is with '{master_name}' at {0.0 if master is None else master:g}); overlay mimic: free lets it move on its own"
             else:
                 if joint.mimic is not None:
                     self.notes.append(f"{where}: <mimic> of '{joint.mimic[0]}' dropped (overlay mimic: free): it moves on its own")
@@ -720,9 +730,7 @@ class _Builder:
                 "anchor": anchor,
                 "offset": offset,
                 "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation))),
-                "lower_deg": round(float(np.rad2deg(joint.lower)), 10),
-                "upper_deg": round(float(np.rad2deg(joint.upper)), 10),
-                **({} if joint.velocity is None else {"velocity_limit_deg_s": float(np.rad2deg(joint.velocity))}),
+                **_joint_limits(joint),
             },
             "length": lengths[link],
             "width": size[1],
@@ -792,29 +800,31 @@ class _Builder:
             rotary = []
         else:
             rotary = [(f"{j}_motor", j) for j in overlay.rotary]
-        efforts = {j.name: j.effort for j in self.moving}
+        moving = {j.name: j for j in self.moving}
         actuators = []
         for k, (name, joint) in enumerate(rotary):
             if joint not in joints:
-                raise SpecError(f"overlay.rotary[{k}]", f"unknown joint '{joint}'", f"use revolute or continuous joints of the URDF: {joints}")
-            actuators.append({"type": "rotary", "name": name, "joint": joint, **_torque_limit(efforts[joint])})
+                raise SpecError(f"overlay.rotary[{k}]", f"unknown joint '{joint}'", f"use moving joints of the URDF: {joints}")
+            actuators.append(_joint_motor(name, moving[joint]))
         listed = overlay.actuators if overlay.actuators is not None else urdf.linear_actuators
         source = "overlay.actuators" if overlay.actuators is not None else "comorph:linear_actuator"
         for k, act in enumerate(listed):
             where = f"{source}[{k}]"
             act = dict(act)
             kind = act.get("type")
-            if kind == "rotary":
+            if kind in ("rotary", "prismatic"):
                 if act.get("joint") not in joints:
-                    raise SpecError(f"{where}.joint", f"unknown joint '{act.get('joint')}'", f"use revolute or continuous joints of the URDF: {joints}")
-                act = {**_torque_limit(efforts[act["joint"]]), **act}  # the overlay's own torque_limit wins
+                    raise SpecError(f"{where}.joint", f"unknown joint '{act.get('joint')}'", f"use moving joints of the URDF: {joints}")
+                motor = _joint_motor(act["name"], moving[act["joint"]])
+                if motor["type"] == kind:  # the URDF's effort as its rating (a wrong kind is the spec check's one line)
+                    act = {**motor, **act}  # the overlay's own torque_limit or max_force wins
             elif kind == "linear":
                 for end in ("attach_from", "attach_to"):
                     if end not in act:
                         raise SpecError(f"{where}.{end}", "is missing", "give {link, offset} in the URDF link's frame")
                     act[end] = self.point(act[end], f"{where}.{end}")
             else:
-                raise SpecError(f"{where}.type", f"'{kind}' is not one of ['rotary', 'linear']", "an overlay takes rotary and linear actuators")
+                raise SpecError(f"{where}.type", f"'{kind}' is not one of ['rotary', 'prismatic', 'linear']", "an overlay takes rotary, prismatic and linear actuators")
             actuators.append(act)
         return actuators
 
@@ -826,6 +836,26 @@ class _Builder:
         if isinstance(task.get("spec"), str):
             task["spec"] = os.path.relpath((self.overlay_dir / task["spec"]).resolve(), self.out_dir.resolve())
         return task
+
+
+def _joint_limits(joint: UrdfJoint) -> dict:
+    """The spec's type and limits of a moving joint: a prismatic one's in m and m/s, a revolute or
+    continuous one's in degrees (URDF: rad, rad/s)."""
+    if joint.type == "prismatic":
+        return {"type": "prismatic", "lower": float(joint.lower), "upper": float(joint.upper), **({} if joint.velocity is None else {"velocity_limit": float(joint.velocity)})}
+    return {
+        "lower_deg": round(float(np.rad2deg(joint.lower)), 10),
+        "upper_deg": round(float(np.rad2deg(joint.upper)), 10),
+        **({} if joint.velocity is None else {"velocity_limit_deg_s": float(np.rad2deg(joint.velocity))}),
+    }
+
+
+def _joint_motor(name: str, joint: UrdfJoint) -> dict:
+    """The actuator on a moving joint: a servo (its <limit effort> the torque_limit, N m), or on a
+    prismatic joint a linear motor along it (its effort the max_force, N)."""
+    if joint.type == "prismatic":
+        return {"type": "prismatic", "name": name, "joint": joint.name, **({} if joint.effort is None else {"max_force": float(joint.effort)})}
+    return {"type": "rotary", "name": name, "joint": joint.name, **_torque_limit(joint.effort)}
 
 
 def _rigid(tensor: np.ndarray) -> bool:
