@@ -112,7 +112,19 @@ class SpecReference:
     # ---- the model ------------------------------------------------------------------------
 
     def value(self, scalar) -> float:
-        return self.values[scalar] if isinstance(scalar, str) else float(scalar)
+        """A number, or a parameter by name, also written `-name`, `name + c` or `-name - c`."""
+        if not isinstance(scalar, str):
+            return float(scalar)
+        if scalar in self.values:
+            return self.values[scalar]
+        text, constant = scalar, 0.0
+        for operator in (" + ", " - "):
+            if operator in text:
+                text, number = text.rsplit(operator, 1)
+                constant = float(number) if operator == " + " else -float(number)
+                break
+        text = text.strip()
+        return (-self.values[text[1:].strip()] if text.startswith("-") else self.values[text]) + constant
 
     def local_point(self, link: str, anchor: str, offset) -> np.ndarray:
         point = np.array([self.value(v) for v in offset], dtype=float)

@@ -163,6 +163,28 @@ def test_a_joint_offset_parameter_and_a_payload_offset_move_the_dynamics_as_the_
             assert np.allclose(robot.inverse_dynamics(q, qd, qdd, design).full().ravel(), reference.inverse_dynamics(q, qd, qdd), rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize(("joint_z", "payload_z"), [("-elbow_z", "elbow_z + 0.01"), ("-elbow_z - 0.02", "-elbow_z + 0.005")])
+def test_an_offset_may_name_a_parameter_negated_or_plus_a_constant(joint_z, payload_z):
+    """`-name`, `name + c`, `-name - c` in offsets: comorph's dynamics and hand are the twin's, which
+    reads those values from the spec text itself."""
+    data = one_link_arm()
+    data["links"].append({"name": "fore", "parent": "arm", "joint": {"name": "elbow", "axis": [0, -1, 0], "offset": [0.0, 0.0, joint_z]}, "length": "fore_length", "width": 0.03, "height": 0.03, "density": 1500.0})
+    data["parameters"] = {"elbow_z": {"value": 0.02, "lower": -0.05, "upper": 0.05}, "fore_length": {"value": 0.3, "lower": 0.1, "upper": 0.5}}
+    data["payloads"][0].update(link="fore", offset=[0.01, 0.0, payload_z])
+    data["end_effectors"][0].update(link="fore", anchor="start", offset=[0.0, payload_z, 0.0])
+    data["actuators"].append({"type": "rotary", "name": "elbow_servo", "joint": "elbow"})
+    data["task"]["targets"] = {"tip": [[0.4, 0.0, -0.01]] * 3}
+    robot = build_robot(comorph.parse_spec(copy.deepcopy(data)))
+    assert robot.parameter_names == ["elbow_z", "fore_length"] and robot.parameters[0].kind == "other"
+    rng = np.random.default_rng(10)
+    for design in (robot.design_values, random_design(robot, rng), random_design(robot, rng)):
+        reference = SpecReference(robot.spec, design)
+        for _ in range(3):
+            q, qd, qdd = random_state(robot, rng)
+            assert np.allclose(robot.inverse_dynamics(q, qd, qdd, design).full().ravel(), reference.inverse_dynamics(q, qd, qdd), rtol=0, atol=1e-10)
+            assert np.allclose(robot.end_effector_positions(q, design).full().ravel(), reference.world_points(q, robot.spec.end_effectors).ravel(), rtol=0, atol=1e-12)
+
+
 def test_explicit_base_and_link_inertias_match_the_twin():
     """A floating base with an explicit, off-centre inertia, and links with explicit inertias kept or
     stretched with their length: the twin reads them from the spec (pinocchio_reference)."""

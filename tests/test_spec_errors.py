@@ -58,6 +58,9 @@ CASES = {
     "revolute joint with metres": (lambda d: d["links"][1]["joint"].update(velocity_limit=0.5), "links[1].joint.velocity_limit", "prismatic joint's limit (metres), but this joint is revolute"),
     "servo on a prismatic joint": (lambda d: (prismatic(d["links"][1]["joint"], lower=0.0, upper=0.1), d["actuators"].append({"type": "rotary", "name": "servo", "joint": d["links"][1]["joint"]["name"]})), "actuators[4].joint", "is prismatic, and a rotary actuator turns a revolute joint"),
     "prismatic motor on a revolute joint": (lambda d: d["actuators"].append({"type": "prismatic", "name": "motor", "joint": d["links"][1]["joint"]["name"]}), "actuators[4].joint", "is revolute, and a prismatic actuator pushes along a prismatic joint"),
+    # An offset may name a parameter negated or plus a constant; a length must name it plainly.
+    "negated length": (lambda d: d["links"][0].__setitem__("length", "-link1_length"), "links[0].length", "is not a plain parameter name, and a length must be one"),
+    "unknown negated parameter": (lambda d: d["links"][1]["joint"].__setitem__("offset", [0.0, "-spare + 0.1", 0.0]), "links[1].joint.offset[1]", "unknown design parameter '-spare + 0.1'"),
     "prismatic range too short": (lambda d: prismatic(d["links"][1]["joint"], lower=0.1, upper=0.1005), "links[1].joint", "shorter than 0.001 m"),
 }
 

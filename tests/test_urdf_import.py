@@ -624,8 +624,6 @@ def test_a_foot_length_parameter_builds_the_problem_optimize_builds(tmp_path):
     ("overlay_edit", "message"),
     [
         (lambda o: o.update(parameters={"spare": {"value": 0.1, "lower": 0.05, "upper": 0.2}}), r"^overlay\.parameters\.spare: is declared but not used by any actuator, payload or end effector; use it in a point's offset, or make a joint's offset a parameter under design: \(fixed joints too\)$"),
-        (lambda o: o["design"]["shin"].update(joint="neck"), r"^overlay\.design\.shin\.joint: 'neck' fixes link 'head' to the base link 'torso', which has no length"),
-        (lambda o: o["design"].update(hip={"joint": "right_hip", "axis": "y", "lower": 0.1, "upper": 0.2}), r"^overlay\.design\.hip: joint 'right_hip''s <origin xyz> runs along -y of the base, whose frame is the world's"),
     ],
 )
 def test_a_design_parameter_comorph_cannot_carry_is_refused_at_import(overlay_edit, message, tmp_path):
@@ -635,6 +633,72 @@ def test_a_design_parameter_comorph_cannot_carry_is_refused_at_import(overlay_ed
     with pytest.raises(SpecError, match=message):
         import_urdf(LEGGED, write_overlay(tmp_path, overlay))
     assert one_line_error(comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, overlay), "--out", out)) and not out.exists()
+
+
+THIGH_SENSOR = LEGGED.read_text().replace(
+    "</robot>",
+    '<link name="thigh_sensor"><inertial><origin xyz="0.01 0 0.005"/><mass value="0.05"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>'
+    '<joint name="sensor_mount" type="fixed"><parent link="left_thigh"/><child link="thigh_sensor"/><origin xyz="0 0 0.04"/></joint></robot>',
+)
+# (URDF text, overlay's base, design entries, {joint: its <origin> in the URDF, the axis moved}, end effector link)
+ANY_SIGN = {
+    # A fixed joint on the base: the head (and the antenna joint on it) hang 0.2 m ahead of the torso.
+    "fixed joint on the base": (LEGGED.read_text(), "floating", {"neck_x": {"joint": "neck", "axis": "x", "lower": 0.1, "upper": 0.4}}, {"neck": ("0.2 0.0 0.08", 0)}, "head"),
+    # A moving joint on the base along -y (the right hip at y = -0.12).
+    "base joint along -y": (LEGGED.read_text(), "floating", {"hip_y": {"joint": "right_hip", "axis": "y", "lower": 0.05, "upper": 0.3}}, {"right_hip": ("-0.05 -0.12 -0.03", 1)}, "right_shin"),
+    # One link, two parameters pointing opposite ways: a sensor fixed 0.04 m up the thigh (its length,
+    # so the thigh's frame points up) and the knee 0.25 m down it.
+    "opposite signs on one link": (THIGH_SENSOR, "fixed", {"sensor_z": {"joint": "sensor_mount", "axis": "z", "lower": 0.02, "upper": 0.1}, "knee_z": {"joint": "left_knee", "axis": "z", "lower": 0.15, "upper": 0.4}}, {"sensor_mount": ("0 0 0.04", 2), "left_knee": ("0.0 0.0 -0.25", 2)}, "thigh_sensor"),
+}
+
+
+@pytest.mark.parametrize("case", ANY_SIGN)
+def test_a_design_parameter_runs_along_either_sign_of_its_axis_on_any_link(case, tmp_path):
+    """Each parameter at 1.3 times its URDF value against Pinocchio's reading of the URDF with the
+    offsets moved there: total mass, centre of mass, inverse dynamics, and an end effector on the
+    link beyond (the mass beyond a fixed joint, the joints and points on it follow the parameter)."""
+    text, base, design, origins, effector = ANY_SIGN[case]
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(text)
+    frames = 3
+    overlay = {"base": base, "design": design, "end_effectors": [{"name": "probe", "link": effector, "offset": [0.01, 0.02, -0.03]}], "task": {"frames": frames, "duration": 1.0}}
+    if base == "floating":
+        overlay["task"]["base_position"] = [[0.0, 0.0, 0.5]] * frames
+    robot = build_robot(imported(urdf, write_overlay(tmp_path, overlay)).spec)
+    q_start = np.zeros(robot.nq)
+    if base == "floating":
+        q_start[2] = 0.5
+    overlay["task"]["targets"] = {"probe": [robot.end_effector_positions(q_start, robot.design_values).full().ravel().tolist()] * frames}  # hold still
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    written = {"fixed joint on the base": "neck_x + 0.0", "base joint along -y": "-hip_y", "opposite signs on one link": "-knee_z"}[case]  # how the spec says it
+    assert written in yaml.safe_dump(result.data)
+    robot = build_robot(result.spec)
+    assert robot.parameter_names == list(design)
+    comorph.problem_from_spec(result.spec)  # and builds the problem optimize builds
+    values = 1.3 * robot.design_values
+    moved = text
+    for (joint, (xyz, axis)), value in zip(origins.items(), values):
+        numbers = [float(v) for v in xyz.split()]
+        numbers[axis] = float(np.sign(numbers[axis]) * value)
+        element = f'<origin xyz="{xyz}"'
+        assert moved.count(element) == 1 or joint == "left_knee", element  # the knees share theirs: move the left one only
+        start = moved.index(f'<joint name="{joint}"')
+        at = moved.index(element, start)
+        moved = moved[:at] + f'<origin xyz="{" ".join(repr(v) for v in numbers)}"' + moved[at + len(element) :]
+    model = pin.buildModelFromXML(moved, pin.JointModelFreeFlyer()) if base == "floating" else pin.buildModelFromXML(moved)
+    data = model.createData()
+    if base == "floating":
+        assert robot.total_mass(values) == pytest.approx(sum(inertia.mass for inertia in model.inertias), rel=1e-12)
+    assert_matches_pinocchio(robot, model, values)
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        q = random_state(robot, rng)[0]
+        q_pin = pinocchio_configuration(model, robot, q)
+        pin.framesForwardKinematics(model, data, q_pin)
+        probe = data.oMf[model.getFrameId(effector)].act(np.array([0.01, 0.02, -0.03]))
+        assert np.allclose(robot.end_effector_positions(q, values).full().ravel(), probe, rtol=0, atol=1e-12)
+        if base == "floating":  # the whole robot's centre of mass, the parameterised masses included
+            assert np.allclose(robot.centre_of_mass(q, values).full().ravel(), pin.centerOfMass(model, data, q_pin), rtol=0, atol=1e-12)
 
 
 def test_rounding_noise_in_an_inertia_is_read_as_zero_with_a_note(tmp_path):

@@ -1,7 +1,9 @@
 """The YAML spec of a robot and its task, validated with pydantic.
 
 A scalar field of the robot may be a number or the name of a design parameter; using the
-same name in several places ties them (one shared parameter). All values are SI (m, kg, s);
+same name in several places ties them (one shared parameter). An offset (of a joint or a point)
+may also name it with a sign and a constant, `-name`, `name + 0.02` or `-name - 0.01` (spaces
+around the operator), so a point can sit against or beyond a length that runs along a negative axis. All values are SI (m, kg, s);
 angles are in degrees only where the field name says so (`lower_deg`).
 """
 
@@ -570,6 +572,29 @@ def _check_yaml_size(text: str, field: str) -> None:
             add(*sizes[event.anchor], event)
 
 
+def parameter_reference(value: str, parameters) -> tuple[float, str, float] | None:
+    """(sign, name, constant) of a scalar string that names a design parameter, read as
+    sign * name + constant: `name`, `-name`, `name + 0.02`, `-name - 0.01` (a name that is declared
+    as written is always just that name); None when it names none of `parameters`."""
+    if value in parameters:
+        return 1.0, value, 0.0
+    text, constant = value.strip(), 0.0
+    for operator, sign in ((" + ", 1.0), (" - ", -1.0)):
+        head, found, tail = text.rpartition(operator)
+        if found:
+            try:
+                constant = sign * float(tail)
+            except ValueError:
+                return None
+            text = head.strip()
+            break
+    negated = text.startswith("-")
+    name = text[1:].strip() if negated else text
+    if name not in parameters or not np.isfinite(constant):
+        return None
+    return (-1.0 if negated else 1.0), name, constant
+
+
 def check_spec(spec: Spec) -> None:
     """Cross-field checks that pydantic cannot express; raises SpecError, warns on magnitudes."""
     _check_sizes(spec)
@@ -582,9 +607,13 @@ def check_spec(spec: Spec) -> None:
 
     def scalar(value: Scalar, where: str, positive: bool = False) -> float:
         if isinstance(value, str):
-            if value not in spec.parameters:
+            reference = parameter_reference(value, spec.parameters)
+            if reference is None:
                 raise SpecError(where, f"names an unknown design parameter '{shown(value)}'", "declare it under parameters or give a number")
-            number = spec.parameters[value].value
+            sign, name, constant = reference
+            if positive and (sign, constant) != (1.0, 0.0):
+                raise SpecError(where, f"'{shown(value)}' is not a plain parameter name, and a length must be one", f"use '{shown(name)}' itself (signs and constants are for offsets)")
+            number = sign * spec.parameters[name].value + constant
             if positive and spec.parameters[value].lower <= 0:
                 raise SpecError(f"parameters.{value}", "lower bound must be positive for a length", "set lower > 0")
         else:
@@ -1047,7 +1076,10 @@ def _check_fourbar(spec: Spec, act: FourBarActuatorSpec, where: str, joint_names
 
 
 def _value(spec: Spec, value: Scalar) -> float:
-    return spec.parameters[value].value if isinstance(value, str) else float(value)
+    if isinstance(value, str):
+        sign, name, constant = parameter_reference(value, spec.parameters)
+        return sign * spec.parameters[name].value + constant
+    return float(value)
 
 
 def _norm(v) -> float:

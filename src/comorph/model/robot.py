@@ -16,7 +16,7 @@ import numpy as np
 from comorph.errors import SpecError
 from comorph.model.fourbar import crank_tip, plane_basis, servo_angle
 from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis, rpy_rotation
-from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, PrismaticActuatorSpec, Spec, inertia_matrix, joint_pose_coordinates
+from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, PrismaticActuatorSpec, Spec, inertia_matrix, joint_pose_coordinates, parameter_reference
 
 
 @dataclass(frozen=True)
@@ -181,9 +181,12 @@ class Robot:
         return inertia_about_origin(bodies)
 
     def scalar(self, value) -> ca.SX:
-        """A spec scalar as SX: a number, or the design parameter it names."""
+        """A spec scalar as SX: a number, or the design parameter it names (with its sign and
+        constant, spec.parameter_reference)."""
         if isinstance(value, str):
-            return self.p[self.parameter_names.index(value)]
+            sign, name, constant = parameter_reference(value, self.parameter_names)
+            parameter = self.p[self.parameter_names.index(name)]
+            return parameter if (sign, constant) == (1.0, 0.0) else sign * parameter + constant
         return ca.SX(float(value))
 
     def link_length(self, link_name: str) -> ca.SX:
@@ -618,7 +621,8 @@ def _collect_parameters(spec: Spec) -> list[DesignParameter]:
 
     def mark(value, kind: str) -> None:
         if isinstance(value, str):
-            used.setdefault(value, kind)
+            reference = parameter_reference(value, spec.parameters)
+            used.setdefault(value if reference is None else reference[1], kind)
 
     for link in spec.links:
         mark(link.length, "length")

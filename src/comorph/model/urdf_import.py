@@ -530,8 +530,6 @@ class _Builder:
                 host = self.host_of[joint.parent][0]
                 if host != joint.parent:
                     raise SpecError(f"{where}.joint", f"joint '{joint_name}' hangs off link '{joint.parent}', which a fixed joint merges into '{host}'", f"parameterise a joint on '{host}' itself (the fixed joint that carries '{joint.parent}')")
-                if joint.type == "fixed" and host == self.root:
-                    raise SpecError(f"{where}.joint", f"'{joint_name}' fixes link '{joint.child}' to the base link '{host}', which has no length", "parameterise a joint on a moving link (a fixed joint's offset becomes that link's length)")
                 value = joint.xyz[axis]
                 if abs(value) < 1e-9:
                     raise SpecError(f"{where}.axis", f"joint '{joint_name}' has no {entry.axis} offset in the URDF (a length parameter scales a non-zero offset)", "pick the axis along the link")
@@ -592,13 +590,21 @@ class _Builder:
     def tip_links(self, host: str) -> set[str]:
         return {link for link, (h, _, _) in self.host_of.items() if h == host and self.beyond_tip(link)}
 
-    def placed(self, link: str, local: np.ndarray) -> tuple[str, list[float]]:
+    def placed(self, link: str, local: np.ndarray) -> tuple[str, list]:
         """(anchor, offset) of a point at `local` in its host's comorph frame: from the host's end
-        when `link` lies beyond its length's fixed joint, else from its start."""
+        when `link` lies beyond its length's fixed joint, else from its start. The base has no end:
+        a point beyond the fixed joint that a base parameter places (a sensor mount) takes that
+        parameter, with the offset's sign, plus its distance from the joint, in the one coordinate."""
         host = self.host_of[link][0]
-        if self.beyond_tip(link):
-            return "end", _floats(local - np.array([self.parameters[self.tip[host].parameter]["value"], 0.0, 0.0]))
-        return "start", _floats(local)
+        if not self.beyond_tip(link):
+            return "start", _floats(local)
+        length = self.tip[host]
+        value = self.parameters[length.parameter]["value"]
+        if host != self.root:
+            return "end", _floats(local - np.array([value, 0.0, 0.0]))
+        offset: list = _floats(local)
+        offset[length.axis] = _offset_text(length.sign, length.parameter, float(local[length.axis] - length.sign * value))
+        return "start", offset
 
     # -- points given in URDF link frames --
 
@@ -627,9 +633,7 @@ class _Builder:
             for k in range(3):  # F is a signed permutation: comorph axis k is +-URDF axis i
                 i = int(np.argmax(np.abs(F[:, k])))
                 value, sign = offset[i], F[i, k]
-                if isinstance(value, str) and sign < 0:
-                    raise SpecError(f"{where}.offset[{i}]", f"parameter '{value}' lies along -{AXES[k]} of link '{host}''s comorph frame, so it would change sign", "give this coordinate as a number, or make the offset of a fixed joint to this point a design: entry")
-                converted[k] = value if isinstance(value, str) else float(sign * value)
+                converted[k] = (value if sign > 0 else _negated(value)) if isinstance(value, str) else float(sign * value)  # along -x of the comorph frame: the parameter negated
         entry["link"] = self.base_name if host == self.root else host
         entry["anchor"] = anchor
         entry["offset"] = converted
@@ -677,18 +681,23 @@ class _Builder:
             mass, com, _ = self.hosts[host].com_and_inertia(self.tip_links(host))
             if mass > 0:
                 child = self.fixed[length.joint].child
-                payloads.append({"name": f"{child}_mass", "link": host, "anchor": "end", "offset": _floats(com - np.array([self.parameters[length.parameter]["value"], 0.0, 0.0])), "mass": float(mass)})
+                anchor, offset = self.placed(child, com)
+                payloads.append({"name": f"{child}_mass", "link": self.base_name if host == self.root else host, "anchor": anchor, "offset": offset, "mass": float(mass)})
         return payloads
 
-    def _body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
-        """Mass, com and inertia (comorph frame) of a host's body: everything merged into it,
-        except that the mass beyond its length's fixed joint is a payload (see _tip_payloads)."""
+    def _own_body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, com and inertia (comorph frame) of everything merged into a host, except the mass
+        beyond its length's fixed joint, which is a payload (see _tip_payloads): only that mass's
+        rotational inertia, the same about every point, stays here."""
         if host not in self.tip:
-            mass, com, inertia = self.hosts[host].com_and_inertia()
-        else:
-            beyond = self.tip_links(host)
-            mass, com, inertia = self.hosts[host].com_and_inertia({link.name for link, _, _ in self.hosts[host].parts} - beyond)
-            inertia = inertia + self.hosts[host].com_and_inertia(beyond)[2]
+            return self.hosts[host].com_and_inertia()
+        beyond = self.tip_links(host)
+        mass, com, inertia = self.hosts[host].com_and_inertia({link.name for link, _, _ in self.hosts[host].parts} - beyond)
+        return mass, com, inertia + self.hosts[host].com_and_inertia(beyond)[2]
+
+    def _body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, com and inertia (comorph frame) of a moving host's body (_own_body), checked."""
+        mass, com, inertia = self._own_body(host)
         merged = [link.name for link, _, _ in self.hosts[host].parts if link.name != host]
         where = f"link '{host}'" + (f" (with {', '.join(repr(m) for m in merged[:4])}{' and more' if len(merged) > 4 else ''} fixed to it)" if merged else "")
         inertia = np.where(np.abs(inertia) < INERTIA_ROUNDING, 0.0, inertia)  # the rounding of merging point masses
@@ -714,10 +723,9 @@ class _Builder:
         if joint.name in by_joint:
             length = by_joint[joint.name]
             k = int(np.argmax(np.abs(F_parent[length.axis, :])))  # the comorph axis along URDF axis `axis`
-            if F_parent[length.axis, k] * length.sign < 0:
-                frame_of = "the base, whose frame is the world's" if parent_host == self.root else f"link '{parent_host}', whose frame another parameter of it sets"
-                raise SpecError(f"overlay.design.{length.parameter}", f"joint '{joint.name}''s <origin xyz> runs along -{AXES[k]} of {frame_of}, and a spec parameter cannot enter with a minus sign", "parameterise offsets of one link that point the same way (on the base: along +x, +y or +z)")
-            offset[k] = length.parameter
+            # Along -x, -y or -z of the parent's frame (the base's is the world's; a link's frame another
+            # parameter of it may set): the parameter enters negated.
+            offset[k] = length.parameter if F_parent[length.axis, k] * length.sign > 0 else _negated(length.parameter)
         rotation = F_parent.T @ R @ F
         mode = scaling if isinstance(scaling, str) else scaling.get(link, "kept")
         size = _drawn_size(mass, inertia)
@@ -753,7 +761,11 @@ class _Builder:
         visuals = []
         for link, R, p in self.hosts[host].parts:
             for visual in link.visuals:
-                anchor, offset = self.placed(link.name, F.T @ (R @ visual.position + p))
+                local = F.T @ (R @ visual.position + p)
+                anchor, offset = self.placed(link.name, local)
+                if any(isinstance(v, str) for v in offset):  # a mesh's offset is numbers: beyond a base parameter it stays where the URDF puts it
+                    anchor, offset = "start", _floats(local)
+                    self.notes.append(f"link '{link.name}': its mesh is drawn where the URDF puts it, not moved with design parameter '{self.tip[host].parameter}' (meshes on the base take fixed offsets)")
                 rotation = F.T @ R @ visual.rotation
                 visuals.append({"mesh": str(visual.mesh), "scale": _floats(visual.scale), "anchor": anchor, "offset": offset, "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation)))})
         return visuals
@@ -769,7 +781,9 @@ class _Builder:
         host = self.hosts[self.root]
         if host.mass <= 0:
             raise UrdfError(f"link '{self.root}': a floating base needs the root link's mass; add an <inertial> to it")
-        mass, com, inertia = host.com_and_inertia()
+        mass, com, inertia = self._own_body(self.root)
+        if mass <= 0:
+            raise UrdfError(f"link '{self.root}': has all of its mass beyond fixed joint '{self.tip[self.root].joint}', whose offset is a design parameter; a floating base needs a mass of its own: parameterise another joint")
         size = _drawn_size(mass, inertia)
         entry.update(
             length=size[0], width=size[1], height=size[2], mass=float(mass), com=_floats(com), inertia=_inertia_entries(inertia),
@@ -869,6 +883,19 @@ def _rigid(tensor: np.ndarray) -> bool:
 def _torque_limit(effort: float | None) -> dict:
     """A rotary actuator's torque_limit from its joint's URDF <limit effort> (none if not rated)."""
     return {} if effort is None else {"torque_limit": float(effort)}
+
+
+def _negated(name: str) -> str:
+    """A spec offset naming a parameter with the opposite sign (spec.parameter_reference)."""
+    return name[1:] if name.startswith("-") else f"-{name}"
+
+
+def _offset_text(sign: float, name: str, constant: float) -> str:
+    """sign * name + constant as a spec offset: `name`, `-name`, `name + 0.02`, `-name - 0.01`."""
+    text = name if sign > 0 else f"-{name}"
+    if constant == 0:
+        return text
+    return f"{text} {'+' if constant > 0 else '-'} {abs(constant)!r}"
 
 
 def _floats(values) -> list[float]:
