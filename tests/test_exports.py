@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import casadi as ca
 import mujoco
@@ -581,3 +582,40 @@ def test_simulate_command_reports_the_base_of_a_legged_robot(legged_run):
     assert done.returncode == 0, done.stderr
     for text in ("initial", "final", "base position error", "base tilt", "fell", "lf_knee_servo Pearson r", "peak over all actuators"):
         assert text in done.stdout
+
+
+def test_a_folded_mimic_joint_exports_as_a_joint_that_follows_its_master(tmp_path):
+    """A folded mimic (the right knee at -1.5 q_left_knee + 0.3): the URDF writes it as a joint with
+    <mimic>, which Pinocchio reads as an ordinary joint; set from its master with its force folded
+    back (the verification's twin), Pinocchio's RNEA on it is comorph's. In the MJCF an equality
+    holds it at its master: at comorph's state the constraint is met and the hand is where comorph
+    puts it."""
+    from comorph.model.urdf_import import imported
+    from comorph.verify.dense_dynamics import PinocchioTwin
+
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text((Path(__file__).parent / "data" / "legged_tree.urdf").read_text().replace(
+        '<joint name="right_knee" type="revolute">', '<joint name="right_knee" type="revolute"><mimic joint="left_knee" multiplier="-1.5" offset="0.3"/>'
+    ))
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({"mimic": "folded", "end_effectors": [{"name": "toe", "link": "right_shin", "offset": [0.0, 0.0, -0.2]}], "task": {"frames": 3, "duration": 1.0}}))
+    robot = comorph.build_robot(imported(urdf, overlay).spec)
+    design = robot.design_values
+    text = urdf_text(robot, design)
+    assert '<mimic joint="left_knee" multiplier="-1.5" offset="0.3" />' in text
+    twin = PinocchioTwin(robot, design)
+    assert twin.model.nq == robot.nq + 1  # the mimic is a joint of its own to Pinocchio
+    for q, qd, qdd in random_states(robot, 13):
+        tau = twin.to_comorph(q, pin.rnea(twin.model, twin.data, *twin.state(q, qd, qdd)))
+        assert np.allclose(tau, robot.inverse_dynamics(q, qd, qdd, design).full().ravel(), rtol=0, atol=1e-9)
+    model = mujoco.MjModel.from_xml_string(mjcf_text(robot, design))
+    data = mujoco.MjData(model)
+    coordinates = MujocoCoordinates(model, robot, design)
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector_site("toe"))
+    for q, qd, _ in random_states(robot, 14):
+        data.qpos[:], data.qvel[:] = coordinates.qpos(q), coordinates.qvel(q, qd)
+        mujoco.mj_forward(model, data)
+        equality = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        assert equality.sum() == 1 and abs(data.efc_pos[equality]).max() < 1e-12  # q_mimic - (0.3 - 1.5 q_master)
+        assert abs(data.efc_vel[equality]).max() < 1e-12
+        assert np.allclose(data.site_xpos[site], robot.end_effector_positions(q, design).full().ravel(), rtol=0, atol=1e-12)

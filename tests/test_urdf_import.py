@@ -525,6 +525,60 @@ def test_a_mimic_joint_is_held_or_free_as_the_overlay_says(mode, tmp_path):
     assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
 
 
+def folded_pinocchio_torques(model, data, robot, q, qd, qdd, mimics):
+    """Pinocchio's RNEA with every mimic joint an ordinary joint set to multiplier * q_master + offset
+    (its rates multiplier times the master's), projected onto comorph's coordinates by virtual work:
+    tau_master + multiplier * tau_mimic. `mimics`: {joint: (master, multiplier, offset)} from the URDF."""
+    qp, vp, ap = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+    own = {name: robot.n_base + k for k, name in enumerate(robot.coordinate_joint_names)}
+    values = {name: (q[k], qd[k], qdd[k]) for name, k in own.items()}
+    for name, (master, multiplier, offset) in mimics.items():
+        x, v, a = values[master]
+        values[name] = (multiplier * x + offset, multiplier * v, multiplier * a)
+    for name, (x, v, a) in values.items():
+        joint = model.joints[model.getJointId(name)]
+        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(x), np.sin(x)) if joint.nq == 2 else x
+        vp[joint.idx_v], ap[joint.idx_v] = v, a
+    tau = pin.rnea(model, data, qp, vp, ap)
+    ours = np.array([tau[model.joints[model.getJointId(name)].idx_v] for name in robot.coordinate_joint_names])
+    for name, (master, multiplier, _) in mimics.items():
+        ours[own[master] - robot.n_base] += multiplier * tau[model.joints[model.getJointId(name)].idx_v]
+    return ours
+
+
+def test_a_folded_mimic_joint_moves_with_its_master_and_its_torque_folds_into_the_masters(tmp_path):
+    """mimic: folded: the right knee has no coordinate; it sits at -1.5 q_left_knee + 0.3 and its
+    torque joins the left knee's, as Pinocchio's dynamics of the URDF (the mimic an ordinary joint
+    there) projected in the test say; the right foot follows it."""
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text(with_camera(MIMIC_KNEE))
+    overlay = {**legged_overlay("fixed"), "payloads": [], "mimic": "folded", "end_effectors": [{"name": "toe", "link": "right_shin", "offset": [0.0, 0.0, -0.2]}]}
+    overlay["task"] = {"frames": 3, "duration": 1.0}
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    assert result.held == {} and any(n.startswith("joint 'right_knee': <mimic> of 'left_knee', folded") for n in result.notes)
+    robot = build_robot(result.spec)
+    assert "right_knee" in robot.joint_names and "right_knee" not in robot.coordinate_joint_names and robot.nq == len(robot.joint_names) - 1
+    assert "right_knee" not in [a.joint for a in result.spec.actuators]
+    model = pin.buildModelFromXML(urdf.read_text())
+    data = model.createData()
+    mimics = {"right_knee": ("left_knee", -1.5, 0.3)}
+    rng = np.random.default_rng(12)
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel()
+        assert np.allclose(ours, folded_pinocchio_torques(model, data, robot, q, qd, qdd, mimics), rtol=0, atol=1e-9)
+    q = random_state(robot, rng)[0]
+    joints = dict(zip(robot.coordinate_joint_names, q))
+    qp = pin.neutral(model)
+    for name in model.names[1:]:
+        joint = model.joints[model.getJointId(name)]
+        value = -1.5 * joints["left_knee"] + 0.3 if name == "right_knee" else joints[name]
+        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(value), np.sin(value)) if joint.nq == 2 else value
+    pin.framesForwardKinematics(model, data, qp)
+    toe = data.oMf[model.getFrameId("right_shin")].act(np.array([0.0, 0.0, -0.2]))
+    assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), toe, rtol=0, atol=1e-12)
+
+
 def test_a_fixed_joints_mimic_and_a_transmission_on_a_fixed_joint_are_ignored_with_a_note(tmp_path):
     text = LEGGED.read_text().replace('<joint name="left_ankle" type="fixed">', '<joint name="left_ankle" type="fixed"><mimic joint="left_knee"/>')
     transmissions = "".join(

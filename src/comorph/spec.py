@@ -58,6 +58,16 @@ class PointSpec(_Strict):
     offset: ScalarVector3 = (0.0, 0.0, 0.0)
 
 
+class MimicSpec(_Strict):
+    """A joint that moves with another (a URDF `<mimic>` folded in): q = multiplier * q_joint + offset
+    (offset in rad, m for a prismatic joint). It has no coordinate of its own, so it takes no
+    actuator and its own limits are not bounds of the motion (its master's are)."""
+
+    joint: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
 class JointSpec(_Strict):
     """A revolute or prismatic joint at `anchor` + `offset` on its parent link (in the parent's frame).
 
@@ -85,6 +95,7 @@ class JointSpec(_Strict):
     upper: float | None = None
     velocity_limit: float | None = None
     acceleration_limit: float | None = None
+    mimic: MimicSpec | None = None  # moves with another joint, without a coordinate of its own
 
     @property
     def prismatic(self) -> bool:
@@ -248,17 +259,22 @@ class PrismaticActuatorSpec(_Strict):
 ActuatorSpec = Annotated[RotaryActuatorSpec | LinearActuatorSpec | FourBarActuatorSpec | PrismaticActuatorSpec, Field(discriminator="type")]
 
 
+def coordinate_links(spec: Spec) -> list:
+    """The links whose joint has a coordinate of its own (not a folded mimic), in spec order."""
+    return [link for link in spec.links if link.joint.mimic is None]
+
+
 def joint_pose_coordinates(spec: Spec, pose) -> np.ndarray:
-    """A joint pose as the spec writes it (initial_pose_deg: degrees, metres for a prismatic joint)
-    as joint coordinates (rad, m)."""
+    """A joint pose as the spec writes it (initial_pose_deg, one per joint with a coordinate:
+    degrees, metres for a prismatic joint) as joint coordinates (rad, m)."""
     pose = np.asarray(pose, dtype=float)
-    return np.where([link.joint.prismatic for link in spec.links], pose, np.deg2rad(pose))
+    return np.where([link.joint.prismatic for link in coordinate_links(spec)], pose, np.deg2rad(pose))
 
 
 def joint_pose_in_spec_units(spec: Spec, joints) -> np.ndarray:
     """Joint coordinates (rad, m) as the spec writes a pose (degrees, metres for a prismatic joint)."""
     joints = np.asarray(joints, dtype=float)
-    return np.where([link.joint.prismatic for link in spec.links], joints, np.rad2deg(joints))
+    return np.where([link.joint.prismatic for link in coordinate_links(spec)], joints, np.rad2deg(joints))
 
 
 def actuator_unit(act) -> str:
@@ -654,6 +670,19 @@ def check_spec(spec: Spec) -> None:
         link_names.append(link.name)
         joint_names.append(link.joint.name)
 
+    for i, link in enumerate(spec.links):
+        mimic = link.joint.mimic
+        if mimic is None:
+            continue
+        where = f"links[{i}].joint.mimic.joint"
+        if mimic.joint not in joint_names or mimic.joint == link.joint.name:
+            raise SpecError(where, f"names no other joint ('{shown(mimic.joint)}')", f"use one of {[n for n in joint_names if n != link.joint.name]}")
+        master = spec.links[joint_names.index(mimic.joint)].joint
+        if master.mimic is not None:
+            raise SpecError(where, f"'{shown(mimic.joint)}' is itself a mimic joint", f"follow '{shown(master.mimic.joint)}' directly (multipliers and offsets compose)")
+        if master.prismatic != link.joint.prismatic:
+            raise SpecError(where, f"'{shown(mimic.joint)}' is {master.type} and this joint is {link.joint.type}", "mimic a joint of the same type")
+
     def point(p: PointSpec | PayloadSpec | EndEffectorSpec, where: str) -> None:
         if p.link not in link_names:
             raise SpecError(f"{where}.link", f"unknown link '{shown(p.link)}'", f"use one of {link_names}")
@@ -865,7 +894,10 @@ def _check_joint_kind(joint: JointSpec, where: str) -> None:
 
 
 def _check_joint_driven(joint: JointSpec, act, where: str) -> None:
-    """A servo or four-bar turns a revolute joint; a prismatic actuator pushes a prismatic one."""
+    """A servo or four-bar turns a revolute joint; a prismatic actuator pushes a prismatic one;
+    a mimic joint is driven only through the joint it follows."""
+    if joint.mimic is not None:
+        raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' moves with '{shown(joint.mimic.joint)}' (mimic) and has no coordinate of its own", f"drive '{shown(joint.mimic.joint)}' instead")
     if isinstance(act, PrismaticActuatorSpec) and not joint.prismatic:
         raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' is revolute, and a prismatic actuator pushes along a prismatic joint", "use type: rotary for a revolute joint")
     if not isinstance(act, PrismaticActuatorSpec) and joint.prismatic:
@@ -924,8 +956,9 @@ def _check_task(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) ->
         raise SpecError(f"{prefix}.swing_clearance", f"must be at least 0 (got {task.swing_clearance})", "give a height in m, e.g. 0.01")
     if task.swing_clearance > PLAUSIBLE_LENGTH_M:
         warnings.warn(f"{prefix}.swing_clearance = {task.swing_clearance} m looks too large: heights are in metres", SpecWarning, stacklevel=2)
-    if task.initial_pose_deg is not None and len(task.initial_pose_deg) != len(spec.links):
-        raise SpecError(f"{prefix}.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
+    joints = len(coordinate_links(spec))
+    if task.initial_pose_deg is not None and len(task.initial_pose_deg) != joints:
+        raise SpecError(f"{prefix}.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {joints} joints", "give one angle per joint (none for a mimic joint)")
     _check_legged(spec, task, prefix, ee_names)
 
 

@@ -27,6 +27,7 @@ class LinkBody:
     joint_axis: np.ndarray  # unit vector in the joint frame (the link frame at q = 0, after joint_rotation)
     joint_lower: float  # rad (m for a prismatic joint)
     joint_upper: float  # rad (m)
+    joint_mimic: tuple[str, float, float] | None  # (joint, multiplier, offset) of a folded mimic joint, else None
     joint_origin: np.ndarray  # joint position in the parent frame
     joint_rotation: np.ndarray  # (3, 3) fixed rotation of the joint frame in the parent frame
     joint_rpy: np.ndarray  # the same as URDF roll, pitch, yaw (rad)
@@ -139,8 +140,9 @@ def design_bodies(robot: Robot, design: np.ndarray) -> DesignBodies:
                 joint_name=link.joint.name,
                 joint_type=link.joint.type,
                 joint_axis=np.asarray(robot.joint_axis[i], dtype=float),
-                joint_lower=float(robot.joint_lower[robot.n_base + i]),  # the base coordinates come first
-                joint_upper=float(robot.joint_upper[robot.n_base + i]),
+                joint_lower=float(robot.link_joint_lower[i]),
+                joint_upper=float(robot.link_joint_upper[i]),
+                joint_mimic=None if link.joint.mimic is None else (link.joint.mimic.joint, float(link.joint.mimic.multiplier), float(link.joint.mimic.offset)),
                 joint_origin=origins[i],
                 joint_rotation=robot.joint_origin_rotation[i].copy(),
                 joint_rpy=np.deg2rad(np.asarray(link.joint.rpy_deg, dtype=float)),

@@ -28,6 +28,7 @@
   and the constraint is made stiff (time constant two physics steps, impedance 0.9999): the loop
   then stays closed to about 1 micrometre. The armature's torque, I * (crank or coupler angular
   acceleration), is about 1e-4 of the servo torques of the bundled arm.
+- A folded mimic joint is a joint of its own held at offset + multiplier * its master by an equality `<joint>`.
 - End effectors are sites named `end_effector_<name>`.
 - Visual meshes (a spec's `visual`, e.g. from an imported URDF), when asked for (`write_mjcf`
   does; the physics replay does not need them): a mesh asset per file (absolute path; a DAE,
@@ -141,8 +142,12 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
         _append_meshes(body, meshes.get(base.name, []))
         _append_contents(body, base.name, bodies, sites, feet, meshes)
     fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
-    if fourbars:
+    mimics = [link for link in bodies.links if link.joint_mimic is not None]
+    if fourbars or mimics:
         equality = ET.SubElement(root, "equality")
+        for link in mimics:  # q_mimic = offset + multiplier * q_master
+            master, multiplier, offset = link.joint_mimic
+            ET.SubElement(equality, "joint", {"name": f"{link.joint_name}_mimic", "joint1": link.joint_name, "joint2": master, "polycoef": vector([offset, multiplier, 0.0, 0.0, 0.0])})
         # Stiff: a time constant of two physics steps (the smallest MuJoCo keeps stable), impedance near 1.
         stiff = {"solref": vector([2 * timestep, 1.0]), "solimp": "0.9999 0.9999 0.001 0.5 2"}
         for act in fourbars:

@@ -4,7 +4,8 @@
   (R_WB = Rz Ry Rx) its quaternion (w, x, y, z). MuJoCo's free-joint velocity is the base origin's
   linear velocity in world, so it is (x', y', z') as is, and the angular velocity in base axes,
   omega = B(pitch, roll) (yaw', pitch', roll') (checked against mj_integratePos in the tests).
-- Joints are hinges or slides (prismatic) with one qpos and one dof each (their addresses differ once a free joint
+- Joints are hinges or slides (prismatic) with one qpos and one dof each; a folded mimic joint is
+  set from its master (q = multiplier q_master + offset), which an equality keeps it at (their addresses differ once a free joint
   takes seven qpos and six dofs).
 - A four-bar adds two hinges: the crank's angle is comorph's servo angle, the coupler's closes
   the loop, found from MuJoCo's own kinematics so that the coupler tip meets the rocker point.
@@ -55,9 +56,16 @@ class MujocoCoordinates:
         def joint(name: str) -> int:
             return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
-        ids = [joint(name) for name in robot.joint_names]
+        ids = [joint(name) for name in robot.coordinate_joint_names]
         self.joint_qpos = np.array([model.jnt_qposadr[i] for i in ids], dtype=int)
         self.joint_dof = np.array([model.jnt_dofadr[i] for i in ids], dtype=int)
+        # A folded mimic joint is a MuJoCo joint held by an equality to its master: set it with it.
+        mimic_ids = [joint(robot.joint_names[i]) for i in robot.mimic_links]
+        self.mimic_qpos = np.array([model.jnt_qposadr[i] for i in mimic_ids], dtype=int)
+        self.mimic_dof = np.array([model.jnt_dofadr[i] for i in mimic_ids], dtype=int)
+        self.mimic_master = np.array([robot.link_coordinate[i] for i in robot.mimic_links], dtype=int)
+        self.mimic_multiplier = np.array([robot.link_multiplier[i] for i in robot.mimic_links])
+        self.mimic_offset = np.array([robot.link_offset[i] for i in robot.mimic_links])
         self.free_qpos = self.free_dof = None
         if robot.floating:
             free = joint(FREE_JOINT)
@@ -82,6 +90,7 @@ class MujocoCoordinates:
             qpos[self.free_qpos : self.free_qpos + 3] = q[:3]
             qpos[self.free_qpos + 3 : self.free_qpos + 7] = rotation_quaternion(base_rotation(*q[3:6]))
         qpos[self.joint_qpos] = q[robot.n_base :]
+        qpos[self.mimic_qpos] = self.mimic_multiplier * q[self.mimic_master] + self.mimic_offset
         if robot.fourbar_indices:
             qpos[self.crank_qpos] = robot.servo_angles(q, self.design).full().ravel()
             qpos[self.coupler_qpos] = 0.0
@@ -122,6 +131,7 @@ class MujocoCoordinates:
             T[self.free_dof : self.free_dof + 3, 0:3] = np.eye(3)
             T[self.free_dof + 3 : self.free_dof + 6, 3:6] = angular_rate_map(q[4], q[5])
         T[self.joint_dof, np.arange(robot.n_base, robot.nv)] = 1.0
+        T[self.mimic_dof, self.mimic_master] = self.mimic_multiplier
         if robot.fourbar_indices:
             moment_arms = robot.moment_arms(q, self.design).full()
             T[self.crank_dof] = moment_arms[:, robot.fourbar_indices].T  # servo rate = h . qd

@@ -16,6 +16,9 @@ is how it says so (Pinocchio: `buildModelFromXML(text, pin.JointModelFreeFlyer()
 
 A link with visual meshes (a spec's `visual`, e.g. from an imported URDF) has them as its
 `<visual>` elements (absolute file paths), in place of its box; the box stays its `<collision>`.
+
+A folded mimic joint is an ordinary joint with URDF's `<mimic joint multiplier offset>`; its own
+entry of `ratings` is the master's (comorph gives it no coordinate).
 """
 
 from __future__ import annotations
@@ -101,8 +104,12 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
         ET.SubElement(joint, "child", {"link": link.name})
         ET.SubElement(joint, "origin", {"xyz": vector(link.joint_origin), "rpy": vector(link.joint_rpy)})
         ET.SubElement(joint, "axis", {"xyz": vector(link.joint_axis)})
-        effort = 0.0 if ratings is None else ratings.effort[i]
-        velocity = 0.0 if ratings is None else ratings.velocity[i]
+        if link.joint_mimic is not None:
+            master, multiplier, offset = link.joint_mimic
+            ET.SubElement(joint, "mimic", {"joint": master, "multiplier": number(multiplier), "offset": number(offset)})
+        k = robot.link_coordinate[i] - robot.n_base  # ratings are per joint coordinate: a mimic's are its master's
+        effort = 0.0 if ratings is None else ratings.effort[k]
+        velocity = 0.0 if ratings is None else ratings.velocity[k]
         limits = {"lower": number(link.joint_lower), "upper": number(link.joint_upper), "effort": number(effort), "velocity": number(velocity)}
         ET.SubElement(joint, "limit", limits)
     _append_actuators(root, bodies)

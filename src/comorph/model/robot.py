@@ -16,7 +16,7 @@ import numpy as np
 from comorph.errors import SpecError
 from comorph.model.fourbar import crank_tip, plane_basis, servo_angle
 from comorph.model.spatial import box_inertia_about_com, inertia_about_origin, rotation_about_axis, rpy_rotation
-from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, PrismaticActuatorSpec, Spec, inertia_matrix, joint_pose_coordinates, parameter_reference
+from comorph.spec import FourBarActuatorSpec, LinearActuatorSpec, PointSpec, PrismaticActuatorSpec, Spec, coordinate_links, inertia_matrix, joint_pose_coordinates, parameter_reference
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,17 @@ class Robot:
         # A floating base puts six unactuated coordinates in front of the joints:
         # x, y, z (m) then yaw, pitch, roll (rad, R_WB = Rz Ry Rx).
         self.n_base = 6 if self.floating else 0
-        self.nq = self.n_base + len(spec.links)
+        # Every joint has a coordinate of q except a folded mimic, which moves with another's:
+        # link i's joint is at link_multiplier[i] * q[link_coordinate[i]] + link_offset[i].
+        self.coordinate_joint_names = [link.joint.name for link in coordinate_links(spec)]
+        coordinate_of = {name: self.n_base + k for k, name in enumerate(self.coordinate_joint_names)}
+        mimics = [link.joint.mimic for link in spec.links]
+        self.link_coordinate = [coordinate_of[link.joint.name if m is None else m.joint] for link, m in zip(spec.links, mimics)]
+        self.link_multiplier = [1.0 if m is None else float(m.multiplier) for m in mimics]
+        self.link_offset = [0.0 if m is None else float(m.offset) for m in mimics]
+        self.mimic_links = [i for i, m in enumerate(mimics) if m is not None]
+        self.coordinate_link = [i for i, m in enumerate(mimics) if m is None]  # the link of each joint coordinate
+        self.nq = self.n_base + len(self.coordinate_joint_names)
         self.nv = self.nq
         self.np = len(self.parameters)
         self.gravity = np.array(spec.gravity, dtype=float)
@@ -89,24 +99,27 @@ class Robot:
         self.joint_axis_in_parent = [R @ a for R, a in zip(self.joint_origin_rotation, self.joint_axis)]
         self.prismatic = [link.joint.prismatic for link in spec.links]  # per link: slides (m) rather than turns (rad)
         # Per coordinate of q: True where it is a length (base x, y, z and prismatic joints), False for an angle.
-        self.coordinate_is_length = np.array(([True] * 3 + [False] * 3 if self.floating else []) + self.prismatic, dtype=bool)
-        self.coordinate_names = (BASE_COORDINATES if self.floating else []) + self.joint_names
+        self.coordinate_is_length = np.array(([True] * 3 + [False] * 3 if self.floating else []) + [self.prismatic[i] for i in self.coordinate_link], dtype=bool)
+        self.coordinate_names = (BASE_COORDINATES if self.floating else []) + self.coordinate_joint_names
         # Bounds of every coordinate of q (base first); joint_index(i) is link i's position in q.
         pitch = np.deg2rad(spec.base.pitch_limit_deg)
         base_lower = [-np.inf] * 4 + [-pitch, -np.inf] if self.floating else []
         base_upper = [np.inf] * 4 + [pitch, np.inf] if self.floating else []
-        self.joint_lower = np.array(base_lower + [l.joint.lower if l.joint.prismatic else np.deg2rad(l.joint.lower_deg) for l in spec.links], dtype=float)
-        self.joint_upper = np.array(base_upper + [l.joint.upper if l.joint.prismatic else np.deg2rad(l.joint.upper_deg) for l in spec.links], dtype=float)
+        # Per link, SI: its joint's own range (a mimic's too, for exports), and per coordinate the bounds of q.
+        self.link_joint_lower = np.array([l.joint.lower if l.joint.prismatic else np.deg2rad(l.joint.lower_deg) for l in spec.links], dtype=float)
+        self.link_joint_upper = np.array([l.joint.upper if l.joint.prismatic else np.deg2rad(l.joint.upper_deg) for l in spec.links], dtype=float)
+        self.joint_lower = np.array(base_lower + list(self.link_joint_lower[self.coordinate_link]), dtype=float)
+        self.joint_upper = np.array(base_upper + list(self.link_joint_upper[self.coordinate_link]), dtype=float)
         self.end_effector_names = [ee.name for ee in spec.end_effectors]
-        self.actuators = [_actuator(a, self.joint_names, self.n_base) for a in spec.actuators]
+        self.actuators = [_actuator(a, coordinate_of) for a in spec.actuators]
         self.actuator_names = [a.name for a in self.actuators]
         self.na = len(self.actuators)
         self.linear_actuator_indices = [k for k, a in enumerate(self.actuators) if a.kind == "linear"]
         self.fourbar_indices = [k for k, a in enumerate(self.actuators) if a.kind == "fourbar"]
         # Rate limits of q (nq,), SI, np.inf for the floating-base coordinates and where none is given.
         base_rates = [np.inf] * self.n_base
-        self.joint_velocity_limit = np.array(base_rates + [_rate(l.joint, "velocity_limit") for l in spec.links])
-        self.joint_acceleration_limit = np.array(base_rates + [_rate(l.joint, "acceleration_limit") for l in spec.links])
+        self.joint_velocity_limit = np.array(base_rates + [_rate(l.joint, "velocity_limit") for l in coordinate_links(spec)])
+        self.joint_acceleration_limit = np.array(base_rates + [_rate(l.joint, "acceleration_limit") for l in coordinate_links(spec)])
         # Actuator ratings (na,), SI, np.inf where not given or not applicable (see Actuator).
         self.stall_torque = self._rating("stall_torque")  # N m
         self.no_load_speed = self._rating("no_load_speed")  # rad/s
@@ -133,7 +146,13 @@ class Robot:
     # ---- symbolic building blocks -------------------------------------------------
 
     def joint_coordinate(self, link_index: int) -> ca.SX:
-        return self.q[self.n_base + link_index]
+        """Link i's joint position: its coordinate of q, or a mimic's multiplier * q_master + offset."""
+        return self._folded(self.q, link_index) + self.link_offset[link_index]
+
+    def _folded(self, values: ca.SX, link_index: int) -> ca.SX:
+        """multiplier * values[link's coordinate]: the joint's own rate from q's, qd or qdd."""
+        value = values[self.link_coordinate[link_index]]
+        return value if self.link_multiplier[link_index] == 1.0 else self.link_multiplier[link_index] * value
 
     def joint_rotation(self, link_index: int) -> ca.SX:
         """R_PL of link i in its parent's frame: the joint's fixed origin rotation, then its turn
@@ -282,7 +301,7 @@ class Robot:
             R_PL[i] = self.joint_rotation(i)
             r_PL[i] = self.joint_translation(i)
             axis = ca.DM(self.joint_axis[i])
-            qd, qdd = self.qd[self.n_base + i], self.qdd[self.n_base + i]
+            qd, qdd = self._folded(self.qd, i), self._folded(self.qdd, i)
             if self.parent[i] < 0:
                 w_P, dw_P, dv_P = base_omega, base_alpha, base_acceleration
             else:
@@ -308,9 +327,10 @@ class Robot:
         wrenches = [body_wrench(self.link_mass_properties[i], omega[i], domega[i], dv[i]) for i in range(n)]
         force, moment = [w[0] for w in wrenches], [w[1] for w in wrenches]
         base_force, base_moment = body_wrench(self.base_mass_properties, base_omega, base_alpha, base_acceleration) if self.floating else (ca.SX.zeros(3), ca.SX.zeros(3))
-        tau = [None] * n
+        tau = [ca.SX(0)] * (self.nq - self.n_base)  # per joint coordinate: a mimic's force folds into its master's
         for i in reversed(range(n)):
-            tau[i] = ca.dot(ca.DM(self.joint_axis[i]), force[i] if self.prismatic[i] else moment[i])
+            own = ca.dot(ca.DM(self.joint_axis[i]), force[i] if self.prismatic[i] else moment[i])
+            tau[self.link_coordinate[i] - self.n_base] += self.link_multiplier[i] * own  # virtual work: d q_i / d q_master
             f_P = R_PL[i] @ force[i]
             n_P = R_PL[i] @ moment[i] + ca.cross(r_PL[i], f_P)
             j = self.parent[i]
@@ -435,7 +455,7 @@ class Robot:
             raise ValueError(f"actuator '{spec.name}' is not linear")
         chains = [self._chain(point.link) for point in (spec.attach_from, spec.attach_to)]
         spanned = set(chains[0]) ^ set(chains[1])
-        return [self.n_base + i for i in sorted(spanned)]
+        return sorted({self.link_coordinate[i] for i in spanned})
 
     def _chain(self, link_name: str) -> list[int]:
         """Link indices from a link up to the root (empty for the base)."""
@@ -498,7 +518,7 @@ class Robot:
         tasks = [self.spec.task] if self.spec.tasks is None else list(self.spec.tasks.values())
         poses = [getattr(task, "initial_pose_deg", None) for task in tasks]
         pose = next((p for p in poses if p is not None), None)
-        joints = np.zeros(self.nq - self.n_base) if pose is None else joint_pose_coordinates(self.spec, pose)
+        joints = np.zeros(self.nq - self.n_base) if pose is None else joint_pose_coordinates(self.spec, pose)  # one per coordinate
         return np.concatenate([np.zeros(self.n_base), joints])
 
     @cached_property
@@ -597,7 +617,7 @@ def _servo_ratings(spec) -> dict:
     }
 
 
-def _actuator(spec, joint_names: list[str], n_base: int) -> Actuator:
+def _actuator(spec, coordinate_of: dict[str, int]) -> Actuator:
     if isinstance(spec, LinearActuatorSpec):
         return Actuator(
             spec.name, "linear", length_lower=spec.body_length, length_upper=spec.body_length + spec.stroke,
@@ -605,14 +625,14 @@ def _actuator(spec, joint_names: list[str], n_base: int) -> Actuator:
         )
     if isinstance(spec, FourBarActuatorSpec):
         return Actuator(
-            spec.name, "fourbar", joint_index=n_base + joint_names.index(spec.joint),
+            spec.name, "fourbar", joint_index=coordinate_of[spec.joint],
             servo_lower=float(np.deg2rad(spec.servo_lower_deg)), servo_upper=float(np.deg2rad(spec.servo_upper_deg)),
             toggle_cosine=float(np.cos(np.deg2rad(spec.toggle_margin_deg))),
             min_moment_arm=spec.min_moment_arm, **_servo_ratings(spec),
         )
     if isinstance(spec, PrismaticActuatorSpec):
-        return Actuator(spec.name, "prismatic", joint_index=n_base + joint_names.index(spec.joint), max_speed=spec.max_speed, max_force=spec.max_force)
-    return Actuator(spec.name, "rotary", joint_index=n_base + joint_names.index(spec.joint), **_servo_ratings(spec))
+        return Actuator(spec.name, "prismatic", joint_index=coordinate_of[spec.joint], max_speed=spec.max_speed, max_force=spec.max_force)
+    return Actuator(spec.name, "rotary", joint_index=coordinate_of[spec.joint], **_servo_ratings(spec))
 
 
 def _collect_parameters(spec: Spec) -> list[DesignParameter]:

@@ -294,7 +294,9 @@ class Overlay(_Strict):
     # Prismatic joints move, driven by a linear motor along them (default), or are held fixed: all
     # of them (`held`: at 0 clamped into their limits), or per joint ({name: position in m, or held, or actuated}).
     prismatic: Literal["actuated", "held"] | dict[str, float | Literal["actuated", "held"]] = "actuated"
-    mimic: Literal["fixed", "free"] = "fixed"  # a <mimic> joint held where it follows its joint's zero (or held) position, or moving on its own
+    # A <mimic> joint: moving with its joint without a coordinate of its own (folded), held where it
+    # is with its joint at 0 (or where that joint is held) (fixed), or moving on its own (free).
+    mimic: Literal["folded", "fixed", "free"] = "fixed"
     rotary: Literal["all", "none"] | list[str] | None = None
     actuators: list[dict] | None = None
     actuator_groups: dict[str, list[str]] = {}
@@ -401,6 +403,7 @@ class _Builder:
         self.urdf, self.overlay, self.overlay_dir, self.out_dir = urdf, overlay, overlay_dir, out_dir
         self.notes: list[str] = list(urdf.notes)
         self.held = self._held_positions()  # joint -> position (rad or m) it is held fixed at
+        self.folded = self._folded_mimics()  # joint -> (master, multiplier, offset): moves with a joint that has a coordinate
         self.joints = [self._as_fixed(j, self.held[j.name]) if j.name in self.held else j for j in urdf.joints]
         children = {j.child for j in self.joints}
         roots = [name for name in urdf.links if name not in children]
@@ -460,6 +463,15 @@ class _Builder:
             elif choice != "actuated":
                 value = float(choice)
                 note = f"{where}: prismatic, held fixed at {value:g} m (overlay.prismatic)"
+            elif joint.mimic is not None and self.overlay.mimic == "folded":
+                master_name = joint.mimic[0]
+                if master_name not in joints:
+                    raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; name one of the URDF's <joint> elements, or let it move on its own with mimic: free in the overlay")
+                master = position(joints[master_name], (*chain, joint.name))
+                if master is None:  # it moves with its master: folded (see _Builder.folded)
+                    return None
+                value = joint.mimic[1] * master + joint.mimic[2]
+                note = f"{where}: <mimic> of '{master_name}', which is held fixed, so held fixed at {value:g} {unit}"
             elif joint.mimic is not None and self.overlay.mimic == "fixed":
                 master_name, multiplier, offset = joint.mimic
                 if master_name not in joints:
@@ -479,6 +491,26 @@ class _Builder:
             if joint.type != "fixed":
                 position(joint, ())
         return held
+
+    def _folded_mimics(self) -> dict[str, tuple[str, float, float]]:
+        """The <mimic> joints that move with their joint (overlay mimic: folded), each on the first
+        joint up its chain that is no mimic itself: q = m2 (m1 q0 + o1) + o2 composes."""
+        if self.overlay.mimic != "folded":
+            return {}
+        joints = {j.name: j for j in self.urdf.joints}
+        folded = {}
+        for joint in self.urdf.joints:
+            if joint.type == "fixed" or joint.mimic is None or joint.name in self.held:
+                continue
+            master, multiplier, offset = joint.mimic
+            while joints[master].mimic is not None:  # a chain ends at an independent joint (loops were refused)
+                upper, m, o = joints[master].mimic
+                master, multiplier, offset = upper, multiplier * m, multiplier * o + offset
+            if joints[master].type != joint.type and "prismatic" in (joints[master].type, joint.type):
+                raise UrdfError(f"joint '{joint.name}': <mimic joint=\"{joint.mimic[0]}\"> couples a {joint.type} joint to a {joints[master].type} one; comorph folds a mimic only onto a joint of its kind: use mimic: fixed or free in the overlay")
+            folded[joint.name] = (master, float(multiplier), float(offset))
+            self.notes.append(f"joint '{joint.name}': <mimic> of '{joint.mimic[0]}', folded: it moves as {multiplier:g} * '{master}' + {offset:g}, its force carried by '{master}' (overlay mimic: folded)")
+        return folded
 
     @staticmethod
     def _as_fixed(joint: UrdfJoint, value: float) -> UrdfJoint:
@@ -739,6 +771,7 @@ class _Builder:
                 "offset": offset,
                 "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation))),
                 **_joint_limits(joint),
+                **({} if joint.name not in self.folded else {"mimic": dict(zip(("joint", "multiplier", "offset"), self.folded[joint.name]))}),
             },
             "length": lengths[link],
             "width": size[1],
@@ -793,12 +826,12 @@ class _Builder:
 
     def _actuators(self) -> list[dict]:
         overlay, urdf = self.overlay, self.urdf
-        joints = [j.name for j in self.moving]
+        joints = [j.name for j in self.moving if j.name not in self.folded]  # a folded mimic is driven through its master
         transmissions: list[tuple[str, str]] = []
         motors = [motor for _, motor, joint in urdf.transmission_joints if joint in joints]
         for name, motor, joint in urdf.transmission_joints:
             if joint not in joints:
-                why = "is held fixed" if joint in self.held else "is fixed" if joint in self.fixed else "is not a joint of the URDF"
+                why = "is held fixed" if joint in self.held else "is fixed" if joint in self.fixed else f"moves with '{self.folded[joint][0]}' (a folded mimic)" if joint in self.folded else "is not a joint of the URDF"
                 self.notes.append(f"transmission '{name}': joint '{joint}' {why}; transmission ignored")
             elif motors.count(motor) > 1:  # one motor through a coupling comorph does not model: a servo per joint
                 transmissions.append((f"{joint}_motor", joint))

@@ -243,7 +243,7 @@ class RunRecorder:
             "times": {name: task.plan.times.tolist() for name, task in self.problem.task_problems.items()} if self.spec.multi_task else self.problem.plan.times.tolist(),
             "tasks": self.spec.task_names if self.spec.multi_task else None,
             "actuators": self.problem.robot.actuator_names,
-            "joints": self.problem.robot.joint_names,
+            "joints": self.problem.robot.coordinate_joint_names,
             "initial": self.initial_summary,
             "final": point_summary(self.problem, x),
             "design": self.problem.design_dict(x),

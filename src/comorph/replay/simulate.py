@@ -213,7 +213,7 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
 
     stance = [foot for foot, on in zip(plan.contact_names, plan.stance()[0]) if on]
     kp, kd = pd_gains(servo_inertia(model, coordinates, q_reference[0], stance), options)
-    joint_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.joint_names]
+    joint_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.coordinate_joint_names]
     model.jnt_stiffness[joint_ids] = kp
     model.dof_damping[joint_dof] = kd
     data.qpos[:] = coordinates.qpos(q_reference[0])
@@ -330,7 +330,7 @@ def _fall_reason(robot, options: SimulationOptions, trace: SimulationTrace, join
         return ""
     if joint_error.max() > options.fall_threshold:
         step, joint = np.unravel_index(np.argmax(joint_error > options.fall_threshold), joint_error.shape)
-        return f"{robot.joint_names[joint]} fell {options.fall_threshold} rad behind at t = {trace.times[step]:.3f} s"
+        return f"{robot.coordinate_joint_names[joint]} fell {options.fall_threshold} rad behind at t = {trace.times[step]:.3f} s"
     return ""
 
 

@@ -65,9 +65,17 @@ class PinocchioTwin:
         gravity = ET.fromstring(text).find(f"{{{COMORPH_NAMESPACE}}}gravity")
         self.model.gravity.linear = np.array(gravity.get("xyz").split(), dtype=float)
         self.data = self.model.createData()
-        joints = [self.model.joints[self.model.getJointId(name)] for name in robot.joint_names]
+        joints = [self.model.joints[self.model.getJointId(name)] for name in robot.coordinate_joint_names]
         self.index_q = np.array([j.idx_q for j in joints], dtype=int)
         self.index_v = np.array([j.idx_v for j in joints], dtype=int)
+        # A folded mimic joint is an ordinary joint to Pinocchio (its <mimic> is not read): set it
+        # from its master, and fold its generalised force into the master's (virtual work).
+        mimics = [self.model.joints[self.model.getJointId(robot.joint_names[i])] for i in robot.mimic_links]
+        self.mimic_q = np.array([j.idx_q for j in mimics], dtype=int)
+        self.mimic_v = np.array([j.idx_v for j in mimics], dtype=int)
+        self.mimic_master = np.array([robot.link_coordinate[i] for i in robot.mimic_links], dtype=int)
+        self.mimic_multiplier = np.array([robot.link_multiplier[i] for i in robot.mimic_links])
+        self.mimic_offset = np.array([robot.link_offset[i] for i in robot.mimic_links])
         self.bodies = design_bodies(robot, design)
 
     def joint_of_link(self, link: str) -> int:
@@ -81,6 +89,8 @@ class PinocchioTwin:
         model, n = self.model, self.robot.n_base
         q_pin, v_pin, a_pin = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
         q_pin[self.index_q], v_pin[self.index_v], a_pin[self.index_v] = q[n:], qd[n:], qdd[n:]
+        m, master = self.mimic_multiplier, self.mimic_master
+        q_pin[self.mimic_q], v_pin[self.mimic_v], a_pin[self.mimic_v] = m * q[master] + self.mimic_offset, m * qd[master], m * qdd[master]
         if self.robot.floating:
             yaw, pitch, roll = q[3:6]
             R = base_rotation(yaw, pitch, roll)
@@ -103,6 +113,7 @@ class PinocchioTwin:
         n = self.robot.n_base
         tau = np.empty(self.robot.nv)
         tau[n:] = tau_pin[self.index_v]
+        np.add.at(tau, self.mimic_master, self.mimic_multiplier * tau_pin[self.mimic_v])
         if self.robot.floating:
             tau[:3] = base_rotation(*q[3:6]) @ tau_pin[:3]
             tau[3:6] = angular_rate_map(q[4], q[5]).T @ tau_pin[3:6]

@@ -88,7 +88,7 @@ def robot_geometry(robot: Robot, q: np.ndarray, design: np.ndarray) -> RobotGeom
         link_ends=ends,
         link_corners=corners.reshape(len(robot.link_names), len(_CORNERS), 3),
         joint_axes=axes,
-        servo_joints=[a.joint_index - robot.n_base for a in robot.actuators if a.kind == "rotary"],
+        servo_joints=[robot.coordinate_link[a.joint_index - robot.n_base] for a in robot.actuators if a.kind == "rotary"],  # link indices
         actuator_names=[a.name for a in robot.spec.actuators if isinstance(a, LinearActuatorSpec)],
         attach_from=attach_from,
         attach_to=attach_to,
