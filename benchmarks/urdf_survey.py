@@ -1,11 +1,13 @@
 """Survey: comorph's URDF import over every URDF that the `example-robot-data` package ships.
 
 For each `robots/*/*/*.urdf` that Pinocchio loads:
-1. import it with a trivial overlay (fixed base, a servo per moving joint, an end effector on the
-   last moving link, a 3-frame task holding the zero pose), then compare comorph's inverse
-   dynamics with Pinocchio's reading of the same file at random states (the joints the import
-   holds fixed, prismatic and <mimic> ones, locked in Pinocchio's model at the same positions)
-   and build the co-design problem as `comorph optimize` does;
+1. import it with a trivial overlay (fixed base, a servo per revolute joint and a linear motor
+   along each prismatic one, <mimic> joints folded onto their joint, an end effector on the last
+   moving link, a 3-frame task holding the zero pose), then compare comorph's inverse dynamics
+   with Pinocchio's reading of the same file at random states (a folded mimic joint an ordinary
+   joint there, set to multiplier * q + offset, its torque projected onto its joint's by virtual
+   work; joints the import holds fixed locked at the same positions) and build the co-design
+   problem as `comorph optimize` does;
 2. where the robot has a fixed joint on a moving link (a foot, a flange, a sensor mount), import
    it again with that joint's offset as a design parameter (inertia kept), and compare at a 25 %
    longer offset with Pinocchio's reading of the URDF with that joint moved there, end effector
@@ -51,7 +53,9 @@ class Row:
     reason: str = ""  # refused: the kind of element; the full line is in `message`
     message: str = ""
     joints: int = 0  # comorph's moving joints
-    held: int = 0  # joints held fixed (prismatic, <mimic>)
+    held: int = 0  # joints held fixed (a prismatic one without a range, a <mimic> of a held joint)
+    prismatic: int = 0  # comorph's prismatic joints (moving, each on a linear motor)
+    folded: int = 0  # <mimic> joints folded onto their joint
     notes: int = 0
     torque_error: float = float("nan")  # relative, see TOLERANCE
     problem: str = ""  # "built" or the one-line error of problem_from_spec
@@ -82,7 +86,7 @@ REASONS = [  # (pattern of a refusal's line, the reason in the table)
     (r"has no mass", "a moving link without mass (no `<inertial>`)"),
     (r"<inertia> is not a rigid body's", "an `<inertia>` that is not a rigid body's"),
     (r"<mimic joint=\"[^\"]*\"> names an unknown joint", "a `<mimic>` naming a joint the URDF lacks"),
-    (r"comorph needs at least one revolute or continuous joint", "no joint that moves (a single body)"),
+    (r"comorph needs at least one moving joint", "no joint that moves (a single body)"),
     (r"type '[a-z]+' is not supported", "a planar or floating `<joint>`"),
 ]
 
@@ -108,7 +112,8 @@ def survey_one(path: Path, robots: Path, work: Path) -> Row:
         return Row(name, "refused", reason_of(str(error)), str(error))
     reduced, reference = locked_model(model, first.held)
     tip_link = last_moving_link(first.spec)
-    row = Row(name, "imported", joints=len(first.spec.links), held=len(first.held), notes=len(first.notes))
+    links = first.spec.links
+    row = Row(name, "imported", joints=len(links), held=len(first.held), notes=len(first.notes), prismatic=sum(link.joint.type == "prismatic" for link in links), folded=sum(link.joint.mimic is not None for link in links))
     result = imported(path, _write(work / "overlay.yaml", trivial_overlay(reduced, reference, tip_link)))
     robot = build_robot(result.spec)
     row.torque_error = torque_error(robot, robot.design_values, reduced, np.random.default_rng(0))
@@ -165,27 +170,47 @@ def trivial_overlay(model: pin.Model, q_zero: np.ndarray, link: str) -> dict:
     return {"end_effectors": [{"name": "tip", "link": link}], "task": {"frames": 3, "duration": 1.0, "targets": {"tip": [target] * 3}}}
 
 
+def mimic_relations(spec) -> dict[str, tuple[str, float, float]]:
+    """Folded mimic joint -> (its joint, multiplier, offset), as the written spec says."""
+    return {link.joint.name: (link.joint.mimic.joint, link.joint.mimic.multiplier, link.joint.mimic.offset) for link in spec.links if link.joint.mimic is not None}
+
+
+def joint_values(robot, values: np.ndarray, rate: bool) -> dict[str, float]:
+    """Every URDF joint comorph moves -> its value from comorph's coordinates: its own, or a folded
+    mimic's multiplier * its joint's (+ offset for positions, not for rates)."""
+    own = dict(zip([link.joint.name for link in robot.spec.links if link.joint.mimic is None], values))
+    for name, (master, multiplier, offset) in mimic_relations(robot.spec).items():
+        own[name] = multiplier * own[master] + (0.0 if rate else offset)
+    return own
+
+
 def pinocchio_configuration(model: pin.Model, robot, q: np.ndarray) -> np.ndarray:
     qp = pin.neutral(model)
-    for k, name in enumerate(robot.joint_names):
+    for name, value in joint_values(robot, q, rate=False).items():
         joint = model.joints[model.getJointId(name)]
-        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(q[k]), np.sin(q[k])) if joint.nq == 2 else q[k]
+        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(value), np.sin(value)) if joint.nq == 2 else value
     return qp
 
 
 def torque_error(robot, design: np.ndarray, model: pin.Model, rng) -> float:
-    """Largest |comorph - Pinocchio| inverse-dynamics torque over random states, relative to max(1, |torque|)."""
+    """Largest |comorph - Pinocchio| inverse-dynamics torque over random states, relative to max(1, |torque|);
+    a folded mimic's torque joins its joint's, multiplied by its multiplier (virtual work)."""
     data = model.createData()
-    joints = [model.joints[model.getJointId(name)] for name in robot.joint_names]
-    assert model.nv == robot.nv, (model.nv, robot.nv)
+    names = [link.joint.name for link in robot.spec.links if link.joint.mimic is None]
+    mimics = mimic_relations(robot.spec)
+    assert model.nv == robot.nv + len(mimics), (model.nv, robot.nv, len(mimics))
     worst = 0.0
     for _ in range(STATES):
         q, qd, qdd = rng.uniform(-1.5, 1.5, robot.nq), rng.normal(size=robot.nv) * 2, rng.normal(size=robot.nv) * 5
         vp, ap = np.zeros(model.nv), np.zeros(model.nv)
-        for k, joint in enumerate(joints):
-            vp[joint.idx_v], ap[joint.idx_v] = qd[k], qdd[k]
-        theirs = pin.rnea(model, data, pinocchio_configuration(model, robot, q), vp, ap)
-        theirs = np.array([theirs[joint.idx_v] for joint in joints])
+        for (name, v), a in zip(joint_values(robot, qd, rate=True).items(), joint_values(robot, qdd, rate=True).values()):
+            index = model.joints[model.getJointId(name)].idx_v
+            vp[index], ap[index] = v, a
+        tau = pin.rnea(model, data, pinocchio_configuration(model, robot, q), vp, ap)
+        theirs = {name: tau[model.joints[model.getJointId(name)].idx_v] for name in names}
+        for name, (master, multiplier, _) in mimics.items():
+            theirs[master] += multiplier * tau[model.joints[model.getJointId(name)].idx_v]
+        theirs = np.array([theirs[name] for name in names])
         ours = robot.inverse_dynamics(q, qd, qdd, design).full().ravel()
         worst = max(worst, float(np.abs(ours - theirs).max() / max(1.0, np.abs(theirs).max())))
     return worst

@@ -579,6 +579,47 @@ def test_a_folded_mimic_joint_moves_with_its_master_and_its_torque_folds_into_th
     assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), toe, rtol=0, atol=1e-12)
 
 
+def example_robot_data_urdf(path):
+    """A URDF of the installed example-robot-data package, or None."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        robots = Path(distribution("example-robot-data").locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    except PackageNotFoundError:
+        return None
+    return robots / path if (robots / path).is_file() else None
+
+
+PANDA = example_robot_data_urdf("panda_description/urdf/panda.urdf")
+
+
+@pytest.mark.skipif(PANDA is None, reason="example-robot-data is not installed (pip install '.[test]' has it)")
+def test_pandas_fingers_import_actuated_and_the_second_folded_onto_the_first(tmp_path):
+    """Panda's finger_joint1 is a prismatic joint on a linear motor (its 100 N effort the motor's
+    max_force, 0.2 m/s its speed limit); finger_joint2, its <mimic>, moves with it. The dynamics
+    are Pinocchio's reading of panda.urdf, the second finger's force projected onto the first's."""
+    overlay = {"end_effectors": [{"name": "finger", "link": "panda_rightfinger"}], "task": {"frames": 3, "duration": 1.0}}
+    result = imported(PANDA, write_overlay(tmp_path, overlay))
+    robot = build_robot(result.spec)
+    links = {link.joint.name: link.joint for link in result.spec.links}
+    first, second = links["panda_finger_joint1"], links["panda_finger_joint2"]
+    assert (first.type, first.lower, first.upper, first.velocity_limit) == ("prismatic", 0.0, 0.04, 0.2)
+    assert second.type == "prismatic" and (second.mimic.joint, second.mimic.multiplier, second.mimic.offset) == ("panda_finger_joint1", 1.0, 0.0)
+    motors = {a.joint: a for a in result.spec.actuators}
+    assert motors["panda_finger_joint1"].type == "prismatic" and motors["panda_finger_joint1"].max_force == 100.0 and "panda_finger_joint2" not in motors
+    assert robot.nq == 8 and result.held == {}
+    model = pin.buildModelFromUrdf(str(PANDA))
+    data = model.createData()
+    rng = np.random.default_rng(15)
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel()
+        theirs = folded_pinocchio_torques(model, data, robot, q, qd, qdd, {"panda_finger_joint2": ("panda_finger_joint1", 1.0, 0.0)})
+        assert np.allclose(ours, theirs, rtol=0, atol=1e-9 * max(1.0, np.abs(theirs).max()))
+    overlay["task"]["targets"] = {"finger": [robot.end_effector_positions(np.zeros(robot.nq), robot.design_values).full().ravel().tolist()] * 3}
+    comorph.problem_from_spec(imported(PANDA, write_overlay(tmp_path, overlay)).spec)  # the problem optimize builds
+
+
 def test_a_fixed_joints_mimic_and_a_transmission_on_a_fixed_joint_are_ignored_with_a_note(tmp_path):
     text = LEGGED.read_text().replace('<joint name="left_ankle" type="fixed">', '<joint name="left_ankle" type="fixed"><mimic joint="left_knee"/>')
     transmissions = "".join(
@@ -777,7 +818,7 @@ def test_one_motor_on_several_joints_becomes_a_servo_per_joint_with_a_note(tmp_p
 def test_a_single_body_is_a_one_line_error(tmp_path):
     urdf = tmp_path / "body.urdf"
     urdf.write_text('<robot name="puck"><link name="body"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>')
-    with pytest.raises(UrdfError, match=r"^robot 'puck': it has no <joint>; comorph needs at least one revolute or continuous joint$"):
+    with pytest.raises(UrdfError, match=r"^robot 'puck': it has no <joint>; comorph needs at least one moving joint \(revolute, continuous or prismatic\)$"):
         import_urdf(urdf, write_overlay(tmp_path, {"task": {"frames": 3, "duration": 1.0}}))
 
 

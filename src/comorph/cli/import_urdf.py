@@ -16,7 +16,7 @@ from comorph.errors import ComorphError
 def register(app: typer.Typer) -> None:
     @app.command("import-urdf")
     def import_urdf_command(
-        urdf: Path = typer.Argument(..., metavar="ROBOT.urdf", help="The robot: revolute and continuous joints (fixed ones are merged, prismatic ones held fixed)."),
+        urdf: Path = typer.Argument(..., metavar="ROBOT.urdf", help="The robot: revolute, continuous and prismatic joints (fixed ones are merged, <mimic> ones folded onto their joint)."),
         overlay: Path = typer.Argument(..., metavar="OVERLAY.yaml", help="Design parameters, inertia scaling, base, actuators, end effectors and the task."),
         out: Path = typer.Option(..., "--out", help="The spec to write (YAML), for comorph optimize."),
         force: bool = typer.Option(False, "--force", help="Overwrite --out if it exists."),

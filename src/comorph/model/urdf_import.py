@@ -1,21 +1,24 @@
 """A comorph spec from a URDF and a small YAML overlay (`comorph import-urdf ROBOT.urdf OVERLAY.yaml`).
 
-The URDF gives the tree: revolute and continuous joints (origin, rpy, axis, limits) and each
-link's inertia. A joint's `<limit velocity>` (rad/s) becomes its `velocity_limit_deg_s`, and its
-`<limit effort>` (N m) the `torque_limit` of the rotary actuator on it; 0 (what comorph's own
-exporter writes when it has no rating) means no limit. Fixed joints are merged: the child's
+The URDF gives the tree: revolute, continuous and prismatic joints (origin, rpy, axis, limits)
+and each link's inertia. A joint's `<limit velocity>` (rad/s) becomes its `velocity_limit_deg_s`,
+and its `<limit effort>` (N m) the `torque_limit` of the rotary actuator on it; a prismatic
+joint's (m/s, N) its `velocity_limit` and the `max_force` of the linear motor along it. 0 (what
+comorph's own exporter writes when it has no rating) means no limit. Fixed joints are merged: the child's
 inertia joins its parent's and anything below it hangs off the parent with the fixed transform
 composed in. The overlay says what the URDF cannot: which joint offsets are design parameters,
 how link inertias follow a length change, the base (fixed or floating), the actuators, end
 effectors, payloads and the task.
 
-Joints held fixed (`_Builder._held_positions`). comorph has no prismatic joint, so each is held
-at a position (0 clamped into its limits, or the overlay's `prismatic:` value) and merged like a
-fixed joint with its slide composed into its origin; a `<mimic>` joint is held where it is with
-its joint at 0 (or where that joint is held) unless the overlay says `mimic: free`, which lets
-it move on its own (as Pinocchio reads a URDF by default). A fixed joint's `<mimic>` and a
-`<transmission>` on a fixed joint are ignored. Each such choice is a one-line note
-(`Imported.notes`), which the CLI prints.
+Joints that move, and joints held fixed (`_Builder._held_positions`). A prismatic joint moves,
+on a linear motor along it, unless the overlay's `prismatic:` holds it (at 0 clamped into its
+limits, or at a position), when it is merged like a fixed joint with its slide composed into its
+origin. A `<mimic>` joint is folded onto its joint by default (`mimic: folded`: it moves with it,
+without a coordinate of its own; `_Builder._folded_mimics`), held where it is with its joint at 0
+(or where that joint is held) with `mimic: fixed`, or moves on its own with `mimic: free` (as
+Pinocchio reads a URDF by default). A fixed joint's `<mimic>` and a `<transmission>` on a fixed,
+held or folded joint are ignored. Each such choice is a one-line note (`Imported.notes`), which
+the CLI prints.
 
 Link frames. comorph draws a link as a box along its local x axis, from its joint to
 x = length, and stretches an inertia along x (`inertia_scaling: box`). So each moving link's
@@ -26,10 +29,12 @@ mass. The turn is exact — joint origins, rpy, axes, inertias, meshes and the o
 (given in the URDF link frames) are re-expressed in it — so the dynamics in joint space are the
 URDF's; only the drawn boxes are approximate (width and height from the box with the same
 inertia). Design parameters are lengths: the magnitude of one component of a joint's origin,
-with the URDF's sign kept; the parent link's `length` is that parameter. When the joint is a
-fixed one (a foot, a flange), whatever lies beyond it moves with the length: its mass becomes a
-point mass at the link's end (its rotational inertia, the same about every point, stays in the
-link's), and points, joints and meshes on it are placed from the link's end.
+with the URDF's sign kept (a parameter along a negative axis of its link's comorph frame, or of
+the base's, enters the spec negated: `-name`); the parent link's `length` is that parameter. When
+the joint is a fixed one (a foot, a flange), whatever lies beyond it moves with the length: its
+mass becomes a point mass at the link's end (its rotational inertia, the same about every point,
+stays in the link's), and points, joints and meshes on it are placed from the link's end. On the
+base, which has no end, they are placed at `name + c` along the parameter's axis instead.
 
 Visual meshes (model/urdf_visuals.py) go into the spec's `visual` entries of the link they are
 merged into, placed in its comorph frame.
@@ -296,7 +301,7 @@ class Overlay(_Strict):
     prismatic: Literal["actuated", "held"] | dict[str, float | Literal["actuated", "held"]] = "actuated"
     # A <mimic> joint: moving with its joint without a coordinate of its own (folded), held where it
     # is with its joint at 0 (or where that joint is held) (fixed), or moving on its own (free).
-    mimic: Literal["folded", "fixed", "free"] = "fixed"
+    mimic: Literal["folded", "fixed", "free"] = "folded"
     rotary: Literal["all", "none"] | list[str] | None = None
     actuators: list[dict] | None = None
     actuator_groups: dict[str, list[str]] = {}
@@ -427,7 +432,7 @@ class _Builder:
             raise UrdfError(f"link '{stray[0]}': is not connected to the root link '{self.root}' (its joints form a loop); connect the links into one tree")
         if not self.moving:
             has = f"its {len(urdf.joints)} <joint> elements are all fixed or held fixed" if urdf.joints else "it has no <joint>"
-            raise UrdfError(f"robot '{urdf.name}': {has}; comorph needs at least one revolute or continuous joint")
+            raise UrdfError(f"robot '{urdf.name}': {has}; comorph needs at least one moving joint (revolute, continuous or prismatic)")
 
     # -- joints held fixed: prismatic joints, and <mimic> joints unless the overlay frees them --
 
