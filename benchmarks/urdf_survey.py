@@ -62,6 +62,7 @@ class Row:
     design_joint: str = ""  # the fixed joint whose offset was the design parameter ("" if none)
     design_error: float = float("nan")  # relative torque and end-effector error at the longer offset
     design_problem: str = ""
+    design_on_base: bool = False  # the fixed joint sits on the base link (no moving link had one)
 
     @property
     def matches(self) -> bool:
@@ -121,6 +122,7 @@ def survey_one(path: Path, robots: Path, work: Path) -> Row:
     design = design_joint(path, first)
     if design is not None:
         row.design_joint, child, axis, value = design
+        row.design_on_base = next(e.find("parent").get("link") for e in ET.parse(path).getroot().findall("joint") if e.get("name") == row.design_joint) == first.spec.base.name
         overlay = trivial_overlay(reduced, reference, child)
         overlay["design"] = {"tip": {"joint": row.design_joint, "axis": "xyz"[axis], "lower": 0.5 * abs(value), "upper": 2.0 * abs(value)}}
         try:
@@ -233,19 +235,22 @@ def problem_outcome(spec) -> str:
 
 def design_joint(path: Path, result) -> tuple[str, str, int, float] | None:
     """(joint, its child link, axis, URDF value) of the last fixed joint, in document order, that
-    sits directly on a moving link with a non-zero offset: a foot, a flange or a sensor mount."""
+    sits directly on a moving link with a non-zero offset: a foot, a flange or a sensor mount; for
+    a robot without one, the last such joint on the base link (a mount the base carries)."""
     links = {link.name for link in result.spec.links}
     root = ET.parse(path).getroot()
-    candidates = []
+    candidates: dict[bool, list] = {True: [], False: []}  # on a moving link?
     for element in root.findall("joint"):
         parent, child, origin = element.find("parent"), element.find("child"), element.find("origin")
-        if element.get("type") != "fixed" or element.get("name") in result.held or parent is None or parent.get("link") not in links or origin is None:
+        on_base = parent is not None and parent.get("link") == result.spec.base.name
+        if element.get("type") != "fixed" or element.get("name") in result.held or parent is None or not (parent.get("link") in links or on_base) or origin is None:
             continue
         xyz = np.array([float(v) for v in (origin.get("xyz") or "0 0 0").split()])
         axis = int(np.argmax(np.abs(xyz)))
         if abs(xyz[axis]) > 1e-3:
-            candidates.append((element.get("name"), child.get("link"), axis, float(xyz[axis])))
-    return candidates[-1] if candidates else None
+            candidates[not on_base].append((element.get("name"), child.get("link"), axis, float(xyz[axis])))
+    chosen = candidates[True] or candidates[False]
+    return chosen[-1] if chosen else None
 
 
 def moved_urdf(path: Path, joint: str, axis: int, value: float) -> str:
@@ -273,10 +278,17 @@ def table(rows: list[Row]) -> str:
     design_refused = [r for r in imported_rows if r.design_refused]
     worst = max([r.torque_error for r in imported_rows] + [r.design_error for r in imported_rows if r.design_joint and not r.design_refused], default=0.0)
     lines.append(f"| imported, dynamics match Pinocchio's (largest torque difference {worst:.1e} relative), problem builds | {matched} |")
-    lines.append(f"| of these, also with a fixed joint's offset as a design parameter (moved 25 %, matched again) | {with_design} |")
+    on_base = [r for r in imported_rows if r.design_on_base and not r.design_refused and r.matches]
+    lines.append(f"| of these, also with a fixed joint's offset as a design parameter (moved 25 %, matched again) | {with_design}" + (f" ({len(on_base)} of them on the base link, for want of one on a moving link)" if on_base else "") + " |")
     without = sum(not r.design_joint for r in imported_rows)
     if without:
-        lines.append(f"| of these, without a fixed joint on a moving link to parameterise | {without} |")
+        lines.append(f"| of these, without a fixed joint on a moving link or the base to parameterise | {without} |")
+    prismatic = [r for r in imported_rows if r.prismatic and r.matches]
+    if prismatic:
+        lines.append(f"| of these, with prismatic joints moving on linear motors | {len(prismatic)} ({sum(r.prismatic for r in prismatic)} joints: {', '.join(Path(r.urdf).name for r in prismatic)}) |")
+    folded = [r for r in imported_rows if r.folded and r.matches]
+    if folded:
+        lines.append(f"| of these, with `<mimic>` joints folded onto their joint | {len(folded)} ({sum(r.folded for r in folded)} joints: {', '.join(Path(r.urdf).name for r in folded)}) |")
     if design_refused:
         reason = reason_of(design_refused[0].design_problem)
         lines.append(f"| of these, that design parameter refused with one line ({reason} once the mass beyond it is a payload) | {len(design_refused)} ({', '.join(Path(r.urdf).name for r in design_refused)}) |")

@@ -1,7 +1,8 @@
 """The URDF survey over example-robot-data (benchmarks/urdf_survey.py): every URDF that Pinocchio
-loads either imports, matches Pinocchio's dynamics and builds the problem `comorph optimize`
-builds (also with a fixed joint's offset as a design parameter), or is refused with one line that
-names the URDF element; and the README's table is the survey's."""
+loads either imports (prismatic joints moving, <mimic> joints folded), matches Pinocchio's
+dynamics and builds the problem `comorph optimize` builds (also with a fixed joint's offset as a
+design parameter), or is refused with one line that names the URDF element; and the README's
+table is the survey's."""
 
 import importlib.util
 import sys
@@ -38,6 +39,11 @@ def test_every_example_robot_data_urdf_imports_and_matches_or_is_refused_with_on
             assert row.message.startswith(("link '", "joint '", "robot '")), row.message  # names the URDF element
     imported = [r for r in loaded if r.outcome == "imported"]
     assert len(imported) >= 55 and sum(bool(r.design_joint) and not r.design_refused for r in imported) >= 45
+    # Prismatic joints move on linear motors and <mimic> joints fold onto their joint (Panda's two
+    # fingers: one moving, one folded onto it); nothing is held fixed by default.
+    assert sum(r.prismatic for r in imported) >= 10 and sum(r.folded for r in imported) >= 40 and not any(r.held for r in imported)
+    panda = next(r for r in imported if r.urdf.endswith("/panda.urdf"))
+    assert (panda.joints, panda.prismatic, panda.folded) == (9, 2, 1) and panda.matches
     for row in imported:
         if row.design_refused:
             assert "\n" not in row.design_problem and row.design_problem.startswith(("refused: link '", "refused: joint '")), row
