@@ -579,6 +579,24 @@ def test_a_folded_mimic_joint_moves_with_its_master_and_its_torque_folds_into_th
     assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), toe, rtol=0, atol=1e-12)
 
 
+def test_a_chain_of_mimics_folds_onto_its_first_independent_joint(tmp_path):
+    """tail_spin mimics right_knee (x2 + 0.1), which mimics left_knee (x-1.5 + 0.3): the tail folds
+    onto the left knee, q_tail = 2 (-1.5 q + 0.3) + 0.1 = -3 q + 0.7; the dynamics are Pinocchio's."""
+    urdf = tmp_path / "chain.urdf"
+    urdf.write_text(with_camera(MIMIC_KNEE.replace('<joint name="tail_spin" type="continuous">', '<joint name="tail_spin" type="continuous"><mimic joint="right_knee" multiplier="2" offset="0.1"/>')))
+    result = imported(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), "payloads": []}))
+    tail = next(link.joint for link in result.spec.links if link.joint.name == "tail_spin")
+    assert (tail.mimic.joint, tail.mimic.multiplier, tail.mimic.offset) == ("left_knee", -3.0, pytest.approx(0.7))
+    robot = build_robot(result.spec)
+    model = pin.buildModelFromXML(urdf.read_text())
+    data = model.createData()
+    mimics = {"right_knee": ("left_knee", -1.5, 0.3), "tail_spin": ("left_knee", -3.0, 0.7)}
+    rng = np.random.default_rng(16)
+    for _ in range(3):
+        q, qd, qdd = random_state(robot, rng)
+        assert np.allclose(robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel(), folded_pinocchio_torques(model, data, robot, q, qd, qdd, mimics), rtol=0, atol=1e-9)
+
+
 def example_robot_data_urdf(path):
     """A URDF of the installed example-robot-data package, or None."""
     from importlib.metadata import PackageNotFoundError, distribution

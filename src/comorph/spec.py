@@ -462,7 +462,7 @@ def _robot_structure(spec: Spec) -> dict:
     """What makes two specs the same robot: names, topology and joint limits, not the design values."""
     return {
         "base": spec.base.type,
-        "links": [(l.name, l.parent, l.joint.name, tuple(l.joint.axis), tuple(l.joint.rpy_deg)) for l in spec.links],
+        "links": [(l.name, l.parent, l.joint.name, l.joint.type, l.joint.mimic, tuple(l.joint.axis), tuple(l.joint.rpy_deg)) for l in spec.links],
         "joint limits": [(l.joint.type, l.joint.lower_deg, l.joint.upper_deg, l.joint.velocity_limit_deg_s, l.joint.acceleration_limit_deg_s2, l.joint.lower, l.joint.upper, l.joint.velocity_limit, l.joint.acceleration_limit) for l in spec.links],
         "end_effectors": [(e.name, e.link) for e in spec.end_effectors],
         "actuators": [(a.name, a.type) for a in spec.actuators],

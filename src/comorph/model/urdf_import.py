@@ -473,10 +473,10 @@ class _Builder:
                 if master_name not in joints:
                     raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; name one of the URDF's <joint> elements, or let it move on its own with mimic: free in the overlay")
                 master = position(joints[master_name], (*chain, joint.name))
-                if master is None:  # it moves with its master: folded (see _Builder.folded)
+                if master is None and joints[master_name].type != "fixed":  # it moves with its master: folded (see _Builder._folded_mimics)
                     return None
-                value = joint.mimic[1] * master + joint.mimic[2]
-                note = f"{where}: <mimic> of '{master_name}', which is held fixed, so held fixed at {value:g} {unit}"
+                value = joint.mimic[1] * (0.0 if master is None else master) + joint.mimic[2]
+                note = f"{where}: <mimic> of '{master_name}', which is {'fixed' if master is None else 'held fixed'}, so held fixed at {value:g} {unit}"
             elif joint.mimic is not None and self.overlay.mimic == "fixed":
                 master_name, multiplier, offset = joint.mimic
                 if master_name not in joints:
