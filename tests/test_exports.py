@@ -619,3 +619,17 @@ def test_a_folded_mimic_joint_exports_as_a_joint_that_follows_its_master(tmp_pat
         assert equality.sum() == 1 and abs(data.efc_pos[equality]).max() < 1e-12  # q_mimic - (0.3 - 1.5 q_master)
         assert abs(data.efc_vel[equality]).max() < 1e-12
         assert np.allclose(data.site_xpos[site], robot.end_effector_positions(q, design).full().ravel(), rtol=0, atol=1e-12)
+    # MuJoCo's forward dynamics under comorph's servo torques (a servo per joint coordinate, the
+    # mimic's force carried by its master's) gives comorph's accelerations: the equality carries
+    # the mimic's torque, and no limit of its own acts on it.
+    assert all(a.kind == "rotary" for a in robot.actuators) and robot.na == robot.nv
+    rng = np.random.default_rng(15)
+    for _ in range(4):  # inside the joints' ranges, where MuJoCo's own joint limits stay inactive
+        q = rng.uniform(np.maximum(robot.joint_lower, -1.5) + 0.05, np.minimum(robot.joint_upper, 1.5) - 0.05)
+        qd, qdd = rng.normal(size=robot.nv), rng.normal(size=robot.nv) * 5
+        data.qpos[:], data.qvel[:] = coordinates.qpos(q), coordinates.qvel(q, qd)
+        torques = robot.inverse_dynamics(q, qd, qdd, design).full().ravel()
+        data.ctrl[actuator_indices(model, robot)] = np.linalg.solve(robot.moment_arms(q, design).full(), torques)
+        mujoco.mj_forward(model, data)
+        # To 1 % (MuJoCo's equality is soft: impedance 0.9999, as the four-bar loop's); its own limit made it 100 times off.
+        assert np.allclose(data.qacc[coordinates.joint_dof], qdd, rtol=0, atol=1e-2 * max(1.0, np.abs(qdd).max())), data.qacc[coordinates.joint_dof] - qdd

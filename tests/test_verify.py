@@ -147,6 +147,34 @@ def test_an_arm_with_prismatic_joints_verifies_on_pinocchio_and_replays_in_mujoc
     assert verdict.holds and not verdict.replay.fell, verdict.checks
 
 
+def test_a_folded_mimic_joint_verifies_on_pinocchio_and_replays_in_mujoco(tmp_path):
+    """An imported URDF whose right knee mimics the left one (folded): the verification's Pinocchio
+    twin sets the mimic from its master and folds its torque back, matching comorph's dynamics, and
+    the MuJoCo replay (the mimic held by an equality) tracks the motion without falling."""
+    from pathlib import Path
+
+    from comorph.model.urdf_import import imported
+
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text((Path(__file__).parent / "data" / "legged_tree.urdf").read_text().replace(
+        '<joint name="right_knee" type="revolute">', '<joint name="right_knee" type="revolute"><mimic joint="left_knee" multiplier="-1.5" offset="0.3"/>'
+    ))
+    overlay = {"end_effectors": [{"name": "toe", "link": "left_foot"}], "task": {"frames": 4, "duration": 1.0}}
+    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(overlay))
+    robot = comorph.build_robot(imported(urdf, tmp_path / "overlay.yaml").spec)
+    poses = [np.full(robot.nq, -0.1 * k) for k in range(4)]  # every joint bending 0.1 rad a frame
+    overlay["task"]["targets"] = {"toe": [robot.end_effector_positions(q, robot.design_values).full().ravel().tolist() for q in poses]}
+    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(overlay))
+    problem = comorph.problem_from_spec(imported(urdf, tmp_path / "overlay.yaml").spec)
+    assert problem.robot.mimic_links
+    x = problem.initial_guess()
+    verdict = verify_point(problem, x, VerifyOptions(rate_hz=50.0))
+    dynamics = verdict.dynamics
+    expected = problem.robot.inverse_dynamics.map(len(dynamics.times))(dynamics.q.T, dynamics.qd.T, dynamics.qdd.T, problem.layout.design(x)).full().T
+    assert np.allclose(dynamics.joint_torque, expected, rtol=0, atol=1e-8 * max(1.0, np.abs(expected).max()))
+    assert verdict.holds and not verdict.replay.fell, (verdict.checks, verdict.replay.fell_reason)
+
+
 # ---- limits between frames ------------------------------------------------------------------
 
 

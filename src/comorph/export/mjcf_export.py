@@ -145,11 +145,11 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
     mimics = [link for link in bodies.links if link.joint_mimic is not None]
     if fourbars or mimics:
         equality = ET.SubElement(root, "equality")
-        for link in mimics:  # q_mimic = offset + multiplier * q_master
-            master, multiplier, offset = link.joint_mimic
-            ET.SubElement(equality, "joint", {"name": f"{link.joint_name}_mimic", "joint1": link.joint_name, "joint2": master, "polycoef": vector([offset, multiplier, 0.0, 0.0, 0.0])})
         # Stiff: a time constant of two physics steps (the smallest MuJoCo keeps stable), impedance near 1.
         stiff = {"solref": vector([2 * timestep, 1.0]), "solimp": "0.9999 0.9999 0.001 0.5 2"}
+        for link in mimics:  # q_mimic = offset + multiplier * q_master, held as stiffly as a four-bar's loop
+            master, multiplier, offset = link.joint_mimic
+            ET.SubElement(equality, "joint", {"name": f"{link.joint_name}_mimic", "joint1": link.joint_name, "joint2": master, "polycoef": vector([offset, multiplier, 0.0, 0.0, 0.0]), **stiff})
         for act in fourbars:
             tip, rocker = loop_sites(act.name)
             ET.SubElement(equality, "connect", {"name": f"{act.name}_loop", "site1": tip, "site2": rocker, **stiff})
@@ -274,7 +274,9 @@ def _append_bar(body: ET.Element, joint: str, axis: np.ndarray, tip: np.ndarray,
 def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict, feet: list[str], meshes: dict) -> None:
     body = ET.SubElement(parent, "body", {"name": link.name, "pos": vector(link.joint_origin), "quat": vector(rotation_quaternion(link.joint_rotation))})
     _append_inertial(body, link.mass, link.com, link.inertia_com)
-    ET.SubElement(body, "joint", {"name": link.joint_name, "type": "slide" if link.joint_type == "prismatic" else "hinge", "axis": vector(link.joint_axis), "range": vector([link.joint_lower, link.joint_upper])})
+    # A folded mimic's own range is no bound of comorph's motion (its master's is): no MuJoCo limit on it.
+    limits = {} if link.joint_mimic is not None else {"range": vector([link.joint_lower, link.joint_upper])}
+    ET.SubElement(body, "joint", {"name": link.joint_name, "type": "slide" if link.joint_type == "prismatic" else "hinge", "axis": vector(link.joint_axis), **limits})
     ET.SubElement(body, "geom", {"type": "box", "pos": vector([link.length / 2, 0.0, 0.0]), "size": vector([link.length / 2, link.width / 2, link.height / 2]), **_box_group(meshes.get(link.name))})
     _append_meshes(body, meshes.get(link.name, []))
     _append_contents(body, link.name, bodies, sites, feet, meshes)

@@ -172,6 +172,7 @@ def servo_inertia(model: mujoco.MjModel, coordinates: MujocoCoordinates, q: np.n
     joint_dof = coordinates.joint_dof
     N = np.zeros((model.nv, len(joint_dof)))  # joint velocities -> MuJoCo velocities
     N[joint_dof, np.arange(len(joint_dof))] = 1.0
+    N[coordinates.mimic_dof, coordinates.mimic_master - coordinates.robot.n_base] = coordinates.mimic_multiplier  # a folded mimic moves with its joint
     if coordinates.free_dof is not None and stance_feet:
         base_dof = np.arange(coordinates.free_dof, coordinates.free_dof + 6)
         jacobian = np.zeros((3 * len(stance_feet), model.nv))
