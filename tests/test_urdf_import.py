@@ -457,19 +457,22 @@ def test_a_prismatic_joint_is_held_fixed_where_the_overlay_says(overlay_prismati
     assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
 
 
-def test_a_prismatic_joint_moves_with_a_linear_motor_by_default(tmp_path):
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_a_prismatic_joint_moves_with_a_linear_motor_by_default(base, tmp_path):
     """The default: a prismatic joint of the spec (limits in m, its <limit velocity> in m/s), driven by
-    a linear motor along it whose max_force is the URDF's effort; the dynamics are Pinocchio's."""
+    a linear motor along it whose max_force is the URDF's effort; the dynamics are Pinocchio's, on a
+    fixed base and on a floating one (Pinocchio's free flyer)."""
     urdf = tmp_path / "slider.urdf"
     urdf.write_text(with_camera(SLIDING_TAIL))
-    result = imported(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), "payloads": []}))
+    result = imported(urdf, write_overlay(tmp_path, {**legged_overlay(base), "payloads": []}))
     assert result.held == {}
     tail = next(link for link in result.spec.links if link.name == "tail")
     assert (tail.joint.type, tail.joint.lower, tail.joint.upper, tail.joint.velocity_limit) == ("prismatic", 0.02, 0.1, 0.5)
     motor = next(a for a in result.spec.actuators if a.joint == "tail_spin")
     assert (motor.type, motor.max_force) == ("prismatic", 30.0)
     robot = build_robot(result.spec)
-    assert_matches_pinocchio(robot, pin.buildModelFromXML(urdf.read_text()))
+    assert robot.floating == (base == "floating")
+    assert_matches_pinocchio(robot, pin.buildModelFromXML(urdf.read_text(), pin.JointModelFreeFlyer()) if robot.floating else pin.buildModelFromXML(urdf.read_text()))
 
 
 PRISMATIC_ARM_URDF = DATA / "prismatic_arm.urdf"
