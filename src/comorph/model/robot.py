@@ -101,7 +101,7 @@ class Robot:
         # Per coordinate of q: True where it is a length (base x, y, z and prismatic joints), False for an angle.
         self.coordinate_is_length = np.array(([True] * 3 + [False] * 3 if self.floating else []) + [self.prismatic[i] for i in self.coordinate_link], dtype=bool)
         self.coordinate_names = (BASE_COORDINATES if self.floating else []) + self.coordinate_joint_names
-        # Bounds of every coordinate of q (base first); joint_index(i) is link i's position in q.
+        # Bounds of every coordinate of q (base first); link_coordinate[i] is link i's joint's position in q.
         pitch = np.deg2rad(spec.base.pitch_limit_deg)
         base_lower = [-np.inf] * 4 + [-pitch, -np.inf] if self.floating else []
         base_upper = [np.inf] * 4 + [pitch, np.inf] if self.floating else []
@@ -147,7 +147,8 @@ class Robot:
 
     def joint_coordinate(self, link_index: int) -> ca.SX:
         """Link i's joint position: its coordinate of q, or a mimic's multiplier * q_master + offset."""
-        return self._folded(self.q, link_index) + self.link_offset[link_index]
+        position = self._folded(self.q, link_index)
+        return position if self.link_offset[link_index] == 0.0 else position + self.link_offset[link_index]
 
     def _folded(self, values: ca.SX, link_index: int) -> ca.SX:
         """multiplier * values[link's coordinate]: the joint's own rate from q's, qd or qdd."""
