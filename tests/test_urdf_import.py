@@ -475,6 +475,17 @@ def test_a_prismatic_joint_moves_with_a_linear_motor_by_default(base, tmp_path):
     assert_matches_pinocchio(robot, pin.buildModelFromXML(urdf.read_text(), pin.JointModelFreeFlyer()) if robot.floating else pin.buildModelFromXML(urdf.read_text()))
 
 
+def test_rotary_names_a_prismatic_joint_for_its_linear_motor(tmp_path):
+    """`rotary:` gives each joint it names the motor of its kind (a prismatic joint, here kept
+    moving by an explicit per-joint `prismatic: actuated`, its linear motor with the URDF's effort)."""
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDING_TAIL)
+    overlay = {**legged_overlay("fixed"), "rotary": ["tail_spin", "left_hip"], "prismatic": {"tail_spin": "actuated"}}
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    assert [(a.type, a.joint) for a in result.spec.actuators] == [("prismatic", "tail_spin"), ("rotary", "left_hip")]
+    assert result.spec.actuators[0].max_force == 30.0 and result.held == {}
+
+
 PRISMATIC_ARM_URDF = DATA / "prismatic_arm.urdf"
 
 
@@ -815,6 +826,25 @@ def test_a_design_parameter_runs_along_either_sign_of_its_axis_on_any_link(case,
         assert np.allclose(robot.end_effector_positions(q, values).full().ravel(), probe, rtol=0, atol=1e-12)
         if base == "floating":  # the whole robot's centre of mass, the parameterised masses included
             assert np.allclose(robot.centre_of_mass(q, values).full().ravel(), pin.centerOfMass(model, data, q_pin), rtol=0, atol=1e-12)
+
+
+def test_an_overlay_point_may_name_a_parameter_along_a_negative_axis_of_its_link(tmp_path):
+    """The shin's comorph x runs down its URDF -z (its length, the ankle, points down): a probe at
+    URDF z = +shin on it enters the spec as x = -shin, and sits where Pinocchio's shin frame puts
+    (0, 0, shin) at every value of the parameter."""
+    overlay = foot_overlay()
+    overlay["end_effectors"].append({"name": "probe", "link": "left_shin", "offset": [0.01, 0.0, "shin"]})
+    result = imported(LEGGED, write_overlay(tmp_path, overlay))
+    probe = next(e for e in result.spec.end_effectors if e.name == "probe")
+    assert "-shin" in probe.offset
+    robot = build_robot(result.spec)
+    model = pin.buildModelFromXML(LEGGED.read_text())
+    data = model.createData()
+    q = random_state(robot, np.random.default_rng(17))[0]
+    pin.framesForwardKinematics(model, data, pinocchio_configuration(model, robot, q))
+    for value in (0.2, 0.3):
+        expected = data.oMf[model.getFrameId("left_shin")].act(np.array([0.01, 0.0, value]))
+        assert np.allclose(robot.end_effector_positions(q, np.array([value])).full().ravel()[3:], expected, rtol=0, atol=1e-12)
 
 
 def test_rounding_noise_in_an_inertia_is_read_as_zero_with_a_note(tmp_path):
