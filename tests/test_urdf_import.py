@@ -667,6 +667,14 @@ def test_a_fixed_joints_mimic_and_a_transmission_on_a_fixed_joint_are_ignored_wi
     assert done.returncode == 0 and "note: transmission 'neck_trans': joint 'neck' is fixed; transmission ignored" in done.stdout.splitlines()
 
 
+def test_a_prismatic_joint_without_a_range_is_held_at_zero_with_one_note(tmp_path):
+    urdf = tmp_path / "stuck.urdf"
+    urdf.write_text(SLIDING_TAIL.replace('<limit lower="0.02" upper="0.1" effort="30" velocity="0.5"/>', '<limit effort="30" velocity="0.5"/>'))
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert result.held == {"tail_spin": 0.0} and "tail" not in [link.name for link in result.spec.links]
+    assert [n for n in result.notes if n.startswith("joint 'tail_spin'")] == ["joint 'tail_spin': prismatic with no <limit> range (lower and upper 0), held fixed at 0 m; give lower < upper in m to let it move"]
+
+
 def test_a_limit_without_lower_and_upper_is_unlimited_with_a_note(tmp_path):
     urdf = tmp_path / "unlimited.urdf"
     urdf.write_text(LEGGED.read_text().replace('<limit lower="-2.5" upper="0.1" effort="50" velocity="5"/>', '<limit effort="50" velocity="5"/>', 1))

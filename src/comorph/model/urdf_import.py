@@ -243,9 +243,9 @@ def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str
         given_lower = float(_numbers(limit, "lower", 1, [0.0], where)[0])
         given_upper = float(_numbers(limit, "upper", 1, [0.0], where)[0])
         if given_lower == given_upper == 0.0:  # absent, or written as 0 and 0: a joint that cannot move, so the author meant none
-            unit = "rad" if kind == "revolute" else "m"
-            said = "gives neither lower nor upper" if limit.get("lower") is None and limit.get("upper") is None else "gives lower and upper as 0"
-            notes.append(f"{where}: <limit> {said}; read as unlimited" + (" (-180 to 180 degrees)" if kind == "revolute" else "") + f" (give lower < upper in {unit} to bound it)")
+            if kind == "revolute":  # a prismatic joint without a range is held at 0, with its own note (_Builder._held_positions)
+                said = "gives neither lower nor upper" if limit.get("lower") is None and limit.get("upper") is None else "gives lower and upper as 0"
+                notes.append(f"{where}: <limit> {said}; read as unlimited (-180 to 180 degrees) (give lower < upper in rad to bound it)")
         else:
             lower, upper = given_lower, given_upper
             if not lower < upper:
