@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import casadi as ca
 import mujoco
@@ -150,7 +151,7 @@ def check_urdf(robot, design):
     fourbars = root.findall(f"{{{COMORPH_NAMESPACE}}}fourbar")
     assert [a.get("name") for a in fourbars] == [robot.actuator_names[k] for k in robot.fourbar_indices]
     transmissions = [t.find("joint").get("name") for t in root.findall("transmission")]
-    assert transmissions == [robot.joint_names[a.joint_index - robot.n_base] for a in robot.actuators if a.kind == "rotary"]
+    assert transmissions == [robot.joint_names[a.joint_index - robot.n_base] for a in robot.actuators if a.kind in ("rotary", "prismatic")]
     for q, qd, qdd in random_states(robot, seed=11, design=design):
         qp, vp, ap, back = pinocchio_state(robot, model, index_q, index_v, q, qd, qdd)
         reference = back(pin.rnea(model, data, qp, vp, ap))
@@ -353,12 +354,13 @@ def test_csv_names_every_column_with_its_unit(any_problem):
     robot = problem.robot
     header = motion_csv_text(problem, problem.initial_guess()).splitlines()[0].split(",")
     for actuator in robot.actuators:
-        expected = f"{actuator.name}_force_N" if actuator.kind == "linear" else f"{actuator.name}_torque_N_m"
+        expected = f"{actuator.name}_force_N" if actuator.kind in ("linear", "prismatic") else f"{actuator.name}_torque_N_m"
         assert expected in header
     assert [f"{robot.actuator_names[k]}_servo_angle_rad" for k in robot.fourbar_indices] == [n for n in header if n.endswith("_servo_angle_rad")]
     assert [f"{foot}_f{a}_N" for foot in problem.plan.contact_names for a in "xyz"] == [n for n in header if n.endswith(("_fx_N", "_fy_N", "_fz_N"))]
+    prismatic = {link.joint.name for link in robot.spec.links if link.joint.type == "prismatic"}
     for coordinate in robot.coordinate_names:
-        unit = "m" if coordinate in ("base_x", "base_y", "base_z") else "rad"
+        unit = "m" if coordinate in ("base_x", "base_y", "base_z") or coordinate in prismatic else "rad"
         assert {f"{coordinate}_q_{unit}", f"{coordinate}_qd_{unit}_per_s", f"{coordinate}_qdd_{unit}_per_s2"} <= set(header)
     units = ("_s", "_rad", "_rad_per_s", "_rad_per_s2", "_m", "_m_per_s", "_m_per_s2", "_N", "_N_m")
     assert header[0] == "time_s" and all(name.endswith(units) for name in header)
@@ -580,3 +582,54 @@ def test_simulate_command_reports_the_base_of_a_legged_robot(legged_run):
     assert done.returncode == 0, done.stderr
     for text in ("initial", "final", "base position error", "base tilt", "fell", "lf_knee_servo Pearson r", "peak over all actuators"):
         assert text in done.stdout
+
+
+def test_a_folded_mimic_joint_exports_as_a_joint_that_follows_its_master(tmp_path):
+    """A folded mimic (the right knee at -1.5 q_left_knee + 0.3): the URDF writes it as a joint with
+    <mimic>, which Pinocchio reads as an ordinary joint; set from its master with its force folded
+    back (the verification's twin), Pinocchio's RNEA on it is comorph's. In the MJCF an equality
+    holds it at its master: at comorph's state the constraint is met and the hand is where comorph
+    puts it."""
+    from comorph.model.urdf_import import imported
+    from comorph.verify.dense_dynamics import PinocchioTwin
+
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text((Path(__file__).parent / "data" / "legged_tree.urdf").read_text().replace(
+        '<joint name="right_knee" type="revolute">', '<joint name="right_knee" type="revolute"><mimic joint="left_knee" multiplier="-1.5" offset="0.3"/>'
+    ))
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({"mimic": "folded", "end_effectors": [{"name": "toe", "link": "right_shin", "offset": [0.0, 0.0, -0.2]}], "task": {"frames": 3, "duration": 1.0}}))
+    robot = comorph.build_robot(imported(urdf, overlay).spec)
+    design = robot.design_values
+    text = urdf_text(robot, design)
+    assert '<mimic joint="left_knee" multiplier="-1.5" offset="0.3" />' in text
+    twin = PinocchioTwin(robot, design)
+    assert twin.model.nq == robot.nq + 1  # the mimic is a joint of its own to Pinocchio
+    for q, qd, qdd in random_states(robot, 13):
+        tau = twin.to_comorph(q, pin.rnea(twin.model, twin.data, *twin.state(q, qd, qdd)))
+        assert np.allclose(tau, robot.inverse_dynamics(q, qd, qdd, design).full().ravel(), rtol=0, atol=1e-9)
+    model = mujoco.MjModel.from_xml_string(mjcf_text(robot, design))
+    data = mujoco.MjData(model)
+    coordinates = MujocoCoordinates(model, robot, design)
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector_site("toe"))
+    for q, qd, _ in random_states(robot, 14):
+        data.qpos[:], data.qvel[:] = coordinates.qpos(q), coordinates.qvel(q, qd)
+        mujoco.mj_forward(model, data)
+        equality = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        assert equality.sum() == 1 and abs(data.efc_pos[equality]).max() < 1e-12  # q_mimic - (0.3 - 1.5 q_master)
+        assert abs(data.efc_vel[equality]).max() < 1e-12
+        assert np.allclose(data.site_xpos[site], robot.end_effector_positions(q, design).full().ravel(), rtol=0, atol=1e-12)
+    # MuJoCo's forward dynamics under comorph's servo torques (a servo per joint coordinate, the
+    # mimic's force carried by its master's) gives comorph's accelerations: the equality carries
+    # the mimic's torque, and no limit of its own acts on it.
+    assert all(a.kind == "rotary" for a in robot.actuators) and robot.na == robot.nv
+    rng = np.random.default_rng(15)
+    for _ in range(4):  # inside the joints' ranges, where MuJoCo's own joint limits stay inactive
+        q = rng.uniform(np.maximum(robot.joint_lower, -1.5) + 0.05, np.minimum(robot.joint_upper, 1.5) - 0.05)
+        qd, qdd = rng.normal(size=robot.nv), rng.normal(size=robot.nv) * 5
+        data.qpos[:], data.qvel[:] = coordinates.qpos(q), coordinates.qvel(q, qd)
+        torques = robot.inverse_dynamics(q, qd, qdd, design).full().ravel()
+        data.ctrl[actuator_indices(model, robot)] = np.linalg.solve(robot.moment_arms(q, design).full(), torques)
+        mujoco.mj_forward(model, data)
+        # To 1 % (MuJoCo's equality is soft: impedance 0.9999, as the four-bar loop's); its own limit made it 100 times off.
+        assert np.allclose(data.qacc[coordinates.joint_dof], qdd, rtol=0, atol=1e-2 * max(1.0, np.abs(qdd).max())), data.qacc[coordinates.joint_dof] - qdd

@@ -17,7 +17,7 @@ from comorph.errors import ComorphError, SpecError
 from comorph.export.urdf_export import urdf_text
 from comorph.model.robot import build_robot
 from comorph.model.urdf_import import UrdfError, import_urdf, imported
-from conftest import MANIPULATOR, random_design
+from conftest import MANIPULATOR, PRISMATIC_ARM, random_design
 from pinocchio_reference import assert_physical, floating_state
 
 DATA = Path(__file__).parent / "data"
@@ -96,6 +96,29 @@ def test_an_exported_manipulator_imports_back_to_the_same_dynamics(tmp_path):
         if not trial:  # attachment points are fixed numbers in the URDF, so only at the exported design
             assert np.allclose(robot.actuator_lengths(q, theirs).full(), original.actuator_lengths(q, ours).full(), atol=1e-12)
             assert np.allclose(robot.moment_arms(q, theirs).full(), original.moment_arms(q, ours).full(), atol=1e-12)
+
+
+def test_an_exported_arm_with_prismatic_joints_imports_back_to_the_same_robot(tmp_path):
+    """Prismatic joints export as <joint type="prismatic"> with their limits in m, their motors as
+    transmissions, and import back to prismatic joints with linear motors: the same dynamics,
+    kinematics, actuation and joint limits at the exported design (the export writes no ratings
+    unless asked for a motion's, so none come back)."""
+    original = build_robot(comorph.load_spec(PRISMATIC_ARM))
+    design = original.design_values
+    urdf = tmp_path / "prismatic_arm.urdf"
+    urdf.write_text(urdf_text(original, design))
+    overlay = {"end_effectors": [{"name": "tip", "link": "hand", "offset": [0.08, 0.0, 0.0]}], "task": {"frames": 3, "duration": 1.0}}
+    robot = imported_robot(urdf, overlay, tmp_path)
+    assert robot.joint_names == original.joint_names and robot.prismatic == original.prismatic
+    assert sorted((a.name, a.kind) for a in robot.actuators) == sorted((a.name, a.kind) for a in original.actuators)  # transmissions first, then the linear blocks
+    order = [robot.actuator_names.index(name) for name in original.actuator_names]
+    assert np.array_equal(robot.joint_lower, original.joint_lower) and np.array_equal(robot.joint_upper, original.joint_upper)
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        q, qd, qdd = random_state(original, rng)
+        assert np.allclose(robot.inverse_dynamics(q, qd, qdd, []).full(), original.inverse_dynamics(q, qd, qdd, design).full(), rtol=0, atol=1e-9)
+        assert np.allclose(robot.end_effector_positions(q, []).full(), original.end_effector_positions(q, design).full(), atol=1e-12)
+        assert np.allclose(robot.moment_arms(q, []).full()[:, order], original.moment_arms(q, design).full(), atol=1e-12)
 
 
 # ---- (b) a hand-written URDF against Pinocchio's reading of the same file -------------------------
@@ -418,21 +441,73 @@ SLIDING_TAIL = LEGGED.read_text().replace(
 )
 
 
-@pytest.mark.parametrize(("overlay_position", "held_at"), [(None, 0.02), (0.07, 0.07)])
-def test_a_prismatic_joint_is_held_fixed_where_the_overlay_says(overlay_position, held_at, tmp_path):
+@pytest.mark.parametrize(("overlay_prismatic", "held_at"), [("held", 0.02), ({"tail_spin": "held"}, 0.02), ({"tail_spin": 0.07}, 0.07)])
+def test_a_prismatic_joint_is_held_fixed_where_the_overlay_says(overlay_prismatic, held_at, tmp_path):
     """Held at 0 clamped into its limits (here the lower limit, 0.02 m), or where overlay.prismatic puts it."""
     urdf = tmp_path / "slider.urdf"
     urdf.write_text(with_camera(SLIDING_TAIL))
     overlay = legged_overlay("fixed")
     overlay["payloads"] = []  # the camera is in the URDF here
-    if overlay_position is not None:
-        overlay["prismatic"] = {"tail_spin": overlay_position}
+    overlay["prismatic"] = overlay_prismatic
     result = imported(urdf, write_overlay(tmp_path, overlay))
     assert result.held == {"tail_spin": pytest.approx(held_at)}
     assert [note for note in result.notes if note.startswith("joint 'tail_spin': prismatic, held fixed at")] and all("\n" not in n for n in result.notes)
     robot = build_robot(result.spec)
     assert "tail" not in robot.link_names  # merged into the torso where it is held
     assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_a_prismatic_joint_moves_with_a_linear_motor_by_default(base, tmp_path):
+    """The default: a prismatic joint of the spec (limits in m, its <limit velocity> in m/s), driven by
+    a linear motor along it whose max_force is the URDF's effort; the dynamics are Pinocchio's, on a
+    fixed base and on a floating one (Pinocchio's free flyer)."""
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(with_camera(SLIDING_TAIL))
+    result = imported(urdf, write_overlay(tmp_path, {**legged_overlay(base), "payloads": []}))
+    assert result.held == {}
+    tail = next(link for link in result.spec.links if link.name == "tail")
+    assert (tail.joint.type, tail.joint.lower, tail.joint.upper, tail.joint.velocity_limit) == ("prismatic", 0.02, 0.1, 0.5)
+    motor = next(a for a in result.spec.actuators if a.joint == "tail_spin")
+    assert (motor.type, motor.max_force) == ("prismatic", 30.0)
+    robot = build_robot(result.spec)
+    assert robot.floating == (base == "floating")
+    assert_matches_pinocchio(robot, pin.buildModelFromXML(urdf.read_text(), pin.JointModelFreeFlyer()) if robot.floating else pin.buildModelFromXML(urdf.read_text()))
+
+
+def test_rotary_names_a_prismatic_joint_for_its_linear_motor(tmp_path):
+    """`rotary:` gives each joint it names the motor of its kind (a prismatic joint, here kept
+    moving by an explicit per-joint `prismatic: actuated`, its linear motor with the URDF's effort)."""
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDING_TAIL)
+    overlay = {**legged_overlay("fixed"), "rotary": ["tail_spin", "left_hip"], "prismatic": {"tail_spin": "actuated"}}
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    assert [(a.type, a.joint) for a in result.spec.actuators] == [("prismatic", "tail_spin"), ("rotary", "left_hip")]
+    assert result.spec.actuators[0].max_force == 30.0 and result.held == {}
+
+
+PRISMATIC_ARM_URDF = DATA / "prismatic_arm.urdf"
+
+
+def test_an_arm_mixing_revolute_and_prismatic_joints_has_pinocchios_dynamics_and_kinematics(tmp_path):
+    """Pinocchio reads the URDF itself: inverse dynamics at random states, and the flange (a fixed
+    joint's child, merged into the hand) where Pinocchio puts it."""
+    overlay = {"end_effectors": [{"name": "flange", "link": "flange", "offset": [0.0, 0.01, -0.02]}], "task": {"frames": 3, "duration": 1.0}}
+    result = imported(PRISMATIC_ARM_URDF, write_overlay(tmp_path, overlay))
+    robot = build_robot(result.spec)
+    assert robot.prismatic == [False, True, False, True, False]
+    assert [a.type for a in result.spec.actuators] == ["rotary", "prismatic", "rotary", "prismatic", "rotary"]
+    model = pin.buildModelFromUrdf(str(PRISMATIC_ARM_URDF))
+    assert_matches_pinocchio(robot, model)
+    assert list(model.names)[1:] == robot.joint_names and model.nq == robot.nq
+    data = model.createData()
+    frame = model.getFrameId("flange", pin.FrameType.BODY)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        q = rng.uniform(robot.joint_lower, robot.joint_upper)
+        pin.framesForwardKinematics(model, data, q)  # every joint has one coordinate here, in comorph's order
+        expected = data.oMf[frame].act(np.array([0.0, 0.01, -0.02]))
+        assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), expected, rtol=0, atol=1e-12)
 
 
 def test_a_prismatic_position_outside_its_limits_is_a_one_line_error(tmp_path):
@@ -464,6 +539,119 @@ def test_a_mimic_joint_is_held_or_free_as_the_overlay_says(mode, tmp_path):
     assert_matches_pinocchio(robot, locked_pinocchio(urdf.read_text(), result.held))
 
 
+def folded_pinocchio_torques(model, data, robot, q, qd, qdd, mimics):
+    """Pinocchio's RNEA with every mimic joint an ordinary joint set to multiplier * q_master + offset
+    (its rates multiplier times the master's), projected onto comorph's coordinates by virtual work:
+    tau_master + multiplier * tau_mimic. `mimics`: {joint: (master, multiplier, offset)} from the URDF."""
+    qp, vp, ap = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+    own = {name: robot.n_base + k for k, name in enumerate(robot.coordinate_joint_names)}
+    values = {name: (q[k], qd[k], qdd[k]) for name, k in own.items()}
+    for name, (master, multiplier, offset) in mimics.items():
+        x, v, a = values[master]
+        values[name] = (multiplier * x + offset, multiplier * v, multiplier * a)
+    for name, (x, v, a) in values.items():
+        joint = model.joints[model.getJointId(name)]
+        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(x), np.sin(x)) if joint.nq == 2 else x
+        vp[joint.idx_v], ap[joint.idx_v] = v, a
+    tau = pin.rnea(model, data, qp, vp, ap)
+    ours = np.array([tau[model.joints[model.getJointId(name)].idx_v] for name in robot.coordinate_joint_names])
+    for name, (master, multiplier, _) in mimics.items():
+        ours[own[master] - robot.n_base] += multiplier * tau[model.joints[model.getJointId(name)].idx_v]
+    return ours
+
+
+def test_a_folded_mimic_joint_moves_with_its_master_and_its_torque_folds_into_the_masters(tmp_path):
+    """mimic: folded: the right knee has no coordinate; it sits at -1.5 q_left_knee + 0.3 and its
+    torque joins the left knee's, as Pinocchio's dynamics of the URDF (the mimic an ordinary joint
+    there) projected in the test say; the right foot follows it."""
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text(with_camera(MIMIC_KNEE))
+    overlay = {**legged_overlay("fixed"), "payloads": [], "mimic": "folded", "end_effectors": [{"name": "toe", "link": "right_shin", "offset": [0.0, 0.0, -0.2]}]}
+    overlay["task"] = {"frames": 3, "duration": 1.0}
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    assert result.held == {} and any(n.startswith("joint 'right_knee': <mimic> of 'left_knee', folded") for n in result.notes)
+    robot = build_robot(result.spec)
+    assert "right_knee" in robot.joint_names and "right_knee" not in robot.coordinate_joint_names and robot.nq == len(robot.joint_names) - 1
+    assert "right_knee" not in [a.joint for a in result.spec.actuators]
+    model = pin.buildModelFromXML(urdf.read_text())
+    data = model.createData()
+    mimics = {"right_knee": ("left_knee", -1.5, 0.3)}
+    rng = np.random.default_rng(12)
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel()
+        assert np.allclose(ours, folded_pinocchio_torques(model, data, robot, q, qd, qdd, mimics), rtol=0, atol=1e-9)
+    q = random_state(robot, rng)[0]
+    joints = dict(zip(robot.coordinate_joint_names, q))
+    qp = pin.neutral(model)
+    for name in model.names[1:]:
+        joint = model.joints[model.getJointId(name)]
+        value = -1.5 * joints["left_knee"] + 0.3 if name == "right_knee" else joints[name]
+        qp[joint.idx_q : joint.idx_q + joint.nq] = (np.cos(value), np.sin(value)) if joint.nq == 2 else value
+    pin.framesForwardKinematics(model, data, qp)
+    toe = data.oMf[model.getFrameId("right_shin")].act(np.array([0.0, 0.0, -0.2]))
+    assert np.allclose(robot.end_effector_positions(q, robot.design_values).full().ravel(), toe, rtol=0, atol=1e-12)
+
+
+def test_a_chain_of_mimics_folds_onto_its_first_independent_joint(tmp_path):
+    """tail_spin mimics right_knee (x2 + 0.1), which mimics left_knee (x-1.5 + 0.3): the tail folds
+    onto the left knee, q_tail = 2 (-1.5 q + 0.3) + 0.1 = -3 q + 0.7; the dynamics are Pinocchio's."""
+    urdf = tmp_path / "chain.urdf"
+    urdf.write_text(with_camera(MIMIC_KNEE.replace('<joint name="tail_spin" type="continuous">', '<joint name="tail_spin" type="continuous"><mimic joint="right_knee" multiplier="2" offset="0.1"/>')))
+    result = imported(urdf, write_overlay(tmp_path, {**legged_overlay("fixed"), "payloads": []}))
+    tail = next(link.joint for link in result.spec.links if link.joint.name == "tail_spin")
+    assert (tail.mimic.joint, tail.mimic.multiplier, tail.mimic.offset) == ("left_knee", -3.0, pytest.approx(0.7))
+    robot = build_robot(result.spec)
+    model = pin.buildModelFromXML(urdf.read_text())
+    data = model.createData()
+    mimics = {"right_knee": ("left_knee", -1.5, 0.3), "tail_spin": ("left_knee", -3.0, 0.7)}
+    rng = np.random.default_rng(16)
+    for _ in range(3):
+        q, qd, qdd = random_state(robot, rng)
+        assert np.allclose(robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel(), folded_pinocchio_torques(model, data, robot, q, qd, qdd, mimics), rtol=0, atol=1e-9)
+
+
+def example_robot_data_urdf(path):
+    """A URDF of the installed example-robot-data package, or None."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        robots = Path(distribution("example-robot-data").locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    except PackageNotFoundError:
+        return None
+    return robots / path if (robots / path).is_file() else None
+
+
+PANDA = example_robot_data_urdf("panda_description/urdf/panda.urdf")
+
+
+@pytest.mark.skipif(PANDA is None, reason="example-robot-data is not installed (pip install '.[test]' has it)")
+def test_pandas_fingers_import_actuated_and_the_second_folded_onto_the_first(tmp_path):
+    """Panda's finger_joint1 is a prismatic joint on a linear motor (its 100 N effort the motor's
+    max_force, 0.2 m/s its speed limit); finger_joint2, its <mimic>, moves with it. The dynamics
+    are Pinocchio's reading of panda.urdf, the second finger's force projected onto the first's."""
+    overlay = {"end_effectors": [{"name": "finger", "link": "panda_rightfinger"}], "task": {"frames": 3, "duration": 1.0}}
+    result = imported(PANDA, write_overlay(tmp_path, overlay))
+    robot = build_robot(result.spec)
+    links = {link.joint.name: link.joint for link in result.spec.links}
+    first, second = links["panda_finger_joint1"], links["panda_finger_joint2"]
+    assert (first.type, first.lower, first.upper, first.velocity_limit) == ("prismatic", 0.0, 0.04, 0.2)
+    assert second.type == "prismatic" and (second.mimic.joint, second.mimic.multiplier, second.mimic.offset) == ("panda_finger_joint1", 1.0, 0.0)
+    motors = {a.joint: a for a in result.spec.actuators}
+    assert motors["panda_finger_joint1"].type == "prismatic" and motors["panda_finger_joint1"].max_force == 100.0 and "panda_finger_joint2" not in motors
+    assert robot.nq == 8 and result.held == {}
+    model = pin.buildModelFromUrdf(str(PANDA))
+    data = model.createData()
+    rng = np.random.default_rng(15)
+    for _ in range(4):
+        q, qd, qdd = random_state(robot, rng)
+        ours = robot.inverse_dynamics(q, qd, qdd, robot.design_values).full().ravel()
+        theirs = folded_pinocchio_torques(model, data, robot, q, qd, qdd, {"panda_finger_joint2": ("panda_finger_joint1", 1.0, 0.0)})
+        assert np.allclose(ours, theirs, rtol=0, atol=1e-9 * max(1.0, np.abs(theirs).max()))
+    overlay["task"]["targets"] = {"finger": [robot.end_effector_positions(np.zeros(robot.nq), robot.design_values).full().ravel().tolist()] * 3}
+    comorph.problem_from_spec(imported(PANDA, write_overlay(tmp_path, overlay)).spec)  # the problem optimize builds
+
+
 def test_a_fixed_joints_mimic_and_a_transmission_on_a_fixed_joint_are_ignored_with_a_note(tmp_path):
     text = LEGGED.read_text().replace('<joint name="left_ankle" type="fixed">', '<joint name="left_ankle" type="fixed"><mimic joint="left_knee"/>')
     transmissions = "".join(
@@ -477,6 +665,14 @@ def test_a_fixed_joints_mimic_and_a_transmission_on_a_fixed_joint_are_ignored_wi
     assert "transmission 'neck_trans': joint 'neck' is fixed; transmission ignored" in result.notes
     done = comorph_cli("import-urdf", urdf, write_overlay(tmp_path, legged_overlay("fixed")), "--out", tmp_path / "out.yaml")
     assert done.returncode == 0 and "note: transmission 'neck_trans': joint 'neck' is fixed; transmission ignored" in done.stdout.splitlines()
+
+
+def test_a_prismatic_joint_without_a_range_is_held_at_zero_with_one_note(tmp_path):
+    urdf = tmp_path / "stuck.urdf"
+    urdf.write_text(SLIDING_TAIL.replace('<limit lower="0.02" upper="0.1" effort="30" velocity="0.5"/>', '<limit effort="30" velocity="0.5"/>'))
+    result = imported(urdf, write_overlay(tmp_path, legged_overlay("fixed")))
+    assert result.held == {"tail_spin": 0.0} and "tail" not in [link.name for link in result.spec.links]
+    assert [n for n in result.notes if n.startswith("joint 'tail_spin'")] == ["joint 'tail_spin': prismatic with no <limit> range (lower and upper 0), held fixed at 0 m; give lower < upper in m to let it move"]
 
 
 def test_a_limit_without_lower_and_upper_is_unlimited_with_a_note(tmp_path):
@@ -563,8 +759,6 @@ def test_a_foot_length_parameter_builds_the_problem_optimize_builds(tmp_path):
     ("overlay_edit", "message"),
     [
         (lambda o: o.update(parameters={"spare": {"value": 0.1, "lower": 0.05, "upper": 0.2}}), r"^overlay\.parameters\.spare: is declared but not used by any actuator, payload or end effector; use it in a point's offset, or make a joint's offset a parameter under design: \(fixed joints too\)$"),
-        (lambda o: o["design"]["shin"].update(joint="neck"), r"^overlay\.design\.shin\.joint: 'neck' fixes link 'head' to the base link 'torso', which has no length"),
-        (lambda o: o["design"].update(hip={"joint": "right_hip", "axis": "y", "lower": 0.1, "upper": 0.2}), r"^overlay\.design\.hip: joint 'right_hip''s <origin xyz> runs along -y of the base, whose frame is the world's"),
     ],
 )
 def test_a_design_parameter_comorph_cannot_carry_is_refused_at_import(overlay_edit, message, tmp_path):
@@ -574,6 +768,91 @@ def test_a_design_parameter_comorph_cannot_carry_is_refused_at_import(overlay_ed
     with pytest.raises(SpecError, match=message):
         import_urdf(LEGGED, write_overlay(tmp_path, overlay))
     assert one_line_error(comorph_cli("import-urdf", LEGGED, write_overlay(tmp_path, overlay), "--out", out)) and not out.exists()
+
+
+THIGH_SENSOR = LEGGED.read_text().replace(
+    "</robot>",
+    '<link name="thigh_sensor"><inertial><origin xyz="0.01 0 0.005"/><mass value="0.05"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>'
+    '<joint name="sensor_mount" type="fixed"><parent link="left_thigh"/><child link="thigh_sensor"/><origin xyz="0 0 0.04"/></joint></robot>',
+)
+# (URDF text, overlay's base, design entries, {joint: its <origin> in the URDF, the axis moved}, end effector link)
+ANY_SIGN = {
+    # A fixed joint on the base: the head (and the antenna joint on it) hang 0.2 m ahead of the torso.
+    "fixed joint on the base": (LEGGED.read_text(), "floating", {"neck_x": {"joint": "neck", "axis": "x", "lower": 0.1, "upper": 0.4}}, {"neck": ("0.2 0.0 0.08", 0)}, "head"),
+    # A moving joint on the base along -y (the right hip at y = -0.12).
+    "base joint along -y": (LEGGED.read_text(), "floating", {"hip_y": {"joint": "right_hip", "axis": "y", "lower": 0.05, "upper": 0.3}}, {"right_hip": ("-0.05 -0.12 -0.03", 1)}, "right_shin"),
+    # One link, two parameters pointing opposite ways: a sensor fixed 0.04 m up the thigh (its length,
+    # so the thigh's frame points up) and the knee 0.25 m down it.
+    "opposite signs on one link": (THIGH_SENSOR, "fixed", {"sensor_z": {"joint": "sensor_mount", "axis": "z", "lower": 0.02, "upper": 0.1}, "knee_z": {"joint": "left_knee", "axis": "z", "lower": 0.15, "upper": 0.4}}, {"sensor_mount": ("0 0 0.04", 2), "left_knee": ("0.0 0.0 -0.25", 2)}, "thigh_sensor"),
+}
+
+
+@pytest.mark.parametrize("case", ANY_SIGN)
+def test_a_design_parameter_runs_along_either_sign_of_its_axis_on_any_link(case, tmp_path):
+    """Each parameter at 1.3 times its URDF value against Pinocchio's reading of the URDF with the
+    offsets moved there: total mass, centre of mass, inverse dynamics, and an end effector on the
+    link beyond (the mass beyond a fixed joint, the joints and points on it follow the parameter)."""
+    text, base, design, origins, effector = ANY_SIGN[case]
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(text)
+    frames = 3
+    overlay = {"base": base, "design": design, "end_effectors": [{"name": "probe", "link": effector, "offset": [0.01, 0.02, -0.03]}], "task": {"frames": frames, "duration": 1.0}}
+    if base == "floating":
+        overlay["task"]["base_position"] = [[0.0, 0.0, 0.5]] * frames
+    robot = build_robot(imported(urdf, write_overlay(tmp_path, overlay)).spec)
+    q_start = np.zeros(robot.nq)
+    if base == "floating":
+        q_start[2] = 0.5
+    overlay["task"]["targets"] = {"probe": [robot.end_effector_positions(q_start, robot.design_values).full().ravel().tolist()] * frames}  # hold still
+    result = imported(urdf, write_overlay(tmp_path, overlay))
+    written = {"fixed joint on the base": "neck_x + 0.0", "base joint along -y": "-hip_y", "opposite signs on one link": "-knee_z"}[case]  # how the spec says it
+    assert written in yaml.safe_dump(result.data)
+    robot = build_robot(result.spec)
+    assert robot.parameter_names == list(design)
+    comorph.problem_from_spec(result.spec)  # and builds the problem optimize builds
+    values = 1.3 * robot.design_values
+    moved = text
+    for (joint, (xyz, axis)), value in zip(origins.items(), values):
+        numbers = [float(v) for v in xyz.split()]
+        numbers[axis] = float(np.sign(numbers[axis]) * value)
+        element = f'<origin xyz="{xyz}"'
+        assert moved.count(element) == 1 or joint == "left_knee", element  # the knees share theirs: move the left one only
+        start = moved.index(f'<joint name="{joint}"')
+        at = moved.index(element, start)
+        moved = moved[:at] + f'<origin xyz="{" ".join(repr(v) for v in numbers)}"' + moved[at + len(element) :]
+    model = pin.buildModelFromXML(moved, pin.JointModelFreeFlyer()) if base == "floating" else pin.buildModelFromXML(moved)
+    data = model.createData()
+    if base == "floating":
+        assert robot.total_mass(values) == pytest.approx(sum(inertia.mass for inertia in model.inertias), rel=1e-12)
+    assert_matches_pinocchio(robot, model, values)
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        q = random_state(robot, rng)[0]
+        q_pin = pinocchio_configuration(model, robot, q)
+        pin.framesForwardKinematics(model, data, q_pin)
+        probe = data.oMf[model.getFrameId(effector)].act(np.array([0.01, 0.02, -0.03]))
+        assert np.allclose(robot.end_effector_positions(q, values).full().ravel(), probe, rtol=0, atol=1e-12)
+        if base == "floating":  # the whole robot's centre of mass, the parameterised masses included
+            assert np.allclose(robot.centre_of_mass(q, values).full().ravel(), pin.centerOfMass(model, data, q_pin), rtol=0, atol=1e-12)
+
+
+def test_an_overlay_point_may_name_a_parameter_along_a_negative_axis_of_its_link(tmp_path):
+    """The shin's comorph x runs down its URDF -z (its length, the ankle, points down): a probe at
+    URDF z = +shin on it enters the spec as x = -shin, and sits where Pinocchio's shin frame puts
+    (0, 0, shin) at every value of the parameter."""
+    overlay = foot_overlay()
+    overlay["end_effectors"].append({"name": "probe", "link": "left_shin", "offset": [0.01, 0.0, "shin"]})
+    result = imported(LEGGED, write_overlay(tmp_path, overlay))
+    probe = next(e for e in result.spec.end_effectors if e.name == "probe")
+    assert "-shin" in probe.offset
+    robot = build_robot(result.spec)
+    model = pin.buildModelFromXML(LEGGED.read_text())
+    data = model.createData()
+    q = random_state(robot, np.random.default_rng(17))[0]
+    pin.framesForwardKinematics(model, data, pinocchio_configuration(model, robot, q))
+    for value in (0.2, 0.3):
+        expected = data.oMf[model.getFrameId("left_shin")].act(np.array([0.01, 0.0, value]))
+        assert np.allclose(robot.end_effector_positions(q, np.array([value])).full().ravel()[3:], expected, rtol=0, atol=1e-12)
 
 
 def test_rounding_noise_in_an_inertia_is_read_as_zero_with_a_note(tmp_path):
@@ -598,7 +877,7 @@ def test_one_motor_on_several_joints_becomes_a_servo_per_joint_with_a_note(tmp_p
 def test_a_single_body_is_a_one_line_error(tmp_path):
     urdf = tmp_path / "body.urdf"
     urdf.write_text('<robot name="puck"><link name="body"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>')
-    with pytest.raises(UrdfError, match=r"^robot 'puck': it has no <joint>; comorph needs at least one revolute or continuous joint$"):
+    with pytest.raises(UrdfError, match=r"^robot 'puck': it has no <joint>; comorph needs at least one moving joint \(revolute, continuous or prismatic\)$"):
         import_urdf(urdf, write_overlay(tmp_path, {"task": {"frames": 3, "duration": 1.0}}))
 
 
