@@ -295,6 +295,30 @@ class TaskSpec(_Strict):
     swing_clearance: float = 0.0  # m: least height of a swinging foot above the ground between frames
 
 
+class ObjectiveKind(str, Enum):
+    """What force and motion modes lower (`objective.kind`): the peak actuator force (the paper's),
+    the RMS actuator force over the motion, the actuators' positive mechanical work, the robot's total
+    mass, or a weighted sum of these."""
+
+    PEAK = "peak"
+    RMS = "rms"
+    WORK = "work"
+    MASS = "mass"
+    WEIGHTED = "weighted"
+
+
+OBJECTIVE_TERMS = ("peak", "rms", "work", "mass")  # the measures a weighted sum or a bound names
+OBJECTIVE_UNITS = {"peak": "N or N m", "rms": "N or N m", "work": "J", "mass": "kg"}
+
+
+class ObjectiveSpec(_Strict):
+    """What a run lowers, and bounds that must keep holding meanwhile (an epsilon-constraint)."""
+
+    kind: ObjectiveKind = ObjectiveKind.PEAK
+    weights: dict[str, float] | None = None  # kind weighted only: term -> weight; each term divided by its value at the start
+    bounds: dict[str, float] = {}  # term -> its upper bound in SI units (N or N m, J, kg)
+
+
 class TaskReference(_Strict):
     """A task taken from another spec file (path relative to this spec); its robot must be this one."""
 
@@ -316,6 +340,7 @@ class Spec(_Strict):
     actuator_groups: dict[str, list[str]] = {}  # report the peak of each group (e.g. front vs rear legs)
     task: TaskSpec | None = None
     tasks: dict[str, TaskSpec | TaskReference] | None = None
+    objective: ObjectiveSpec = ObjectiveSpec()
     _directory: Path | None = PrivateAttr(default=None)  # where the spec file is, for relative paths
     _task_directories: dict[str, Path] = PrivateAttr(default_factory=dict)  # tasks from other files
 
@@ -357,6 +382,20 @@ def with_transcription(spec: Spec, transcription: Transcription | None = None, c
     else:
         changed = spec.model_copy(update={"tasks": {name: task.model_copy(update=changes) for name, task in spec.tasks.items()}})
     check_spec(changed)
+    return changed
+
+
+def with_objective(spec: Spec, kind: ObjectiveKind | None = None) -> Spec:
+    """The spec with `objective.kind` replaced (`comorph optimize --objective`), checked again; the
+    spec's weights are kept only for kind weighted, its bounds always."""
+    if kind is None:
+        return spec
+    kind = ObjectiveKind(kind)
+    weights = spec.objective.weights if kind is ObjectiveKind.WEIGHTED else None
+    if kind is ObjectiveKind.WEIGHTED and weights is None:
+        raise SpecError("--objective", "weighted needs objective.weights in the spec", "add e.g. objective: {weights: {peak: 1.0, mass: 10.0}} to the spec")
+    changed = spec.model_copy(update={"objective": spec.objective.model_copy(update={"kind": kind, "weights": weights})})
+    _check_objective(changed.objective)
     return changed
 
 
@@ -637,6 +676,7 @@ def check_spec(spec: Spec) -> None:
         if not spec.parameters:
             raise SpecError("parameters", "a multi-task spec optimises one design shared by its tasks, but declares no design parameter", "declare the parameters the tasks share and use them in links or actuators")
     _check_floating_base(spec.base)
+    _check_objective(spec.objective)
     for name, task in (spec.tasks or {"task": spec.task}).items():
         _check_task(spec, task, "task" if spec.tasks is None else f"tasks.{name}", ee_names)
 
@@ -776,6 +816,31 @@ def _check_min_moment_arm(act: LinearActuatorSpec | FourBarActuatorSpec, where: 
         raise SpecError(f"{where}.min_moment_arm", f"must be at least 0 (got {act.min_moment_arm})", "give a distance in m, e.g. 0.003")
     if act.min_moment_arm > PLAUSIBLE_MOMENT_ARM_M:
         warnings.warn(f"{where}.min_moment_arm = {act.min_moment_arm} m looks too large: it is in metres (3 mm is 0.003)", SpecWarning, stacklevel=3)
+
+
+def _check_objective(objective: ObjectiveSpec) -> None:
+    """Weights only for a weighted sum, of known terms, not negative and not all zero; bounds of
+    known terms other than the one lowered, positive."""
+    kind = objective.kind
+    if objective.weights is not None and kind is not ObjectiveKind.WEIGHTED:
+        raise SpecError("objective.weights", f"are for kind: weighted only (kind is {kind.value})", "set objective.kind: weighted, or remove weights")
+    if kind is ObjectiveKind.WEIGHTED:
+        if not objective.weights:
+            raise SpecError("objective.weights", "kind weighted needs at least one weight", f"give weights of {list(OBJECTIVE_TERMS)}, e.g. {{peak: 1.0, mass: 10.0}}")
+        for term, weight in objective.weights.items():
+            if term not in OBJECTIVE_TERMS:
+                raise SpecError(f"objective.weights.{term}", "is not an objective", f"use one of {list(OBJECTIVE_TERMS)}")
+            if weight < 0:
+                raise SpecError(f"objective.weights.{term}", f"must not be negative (got {weight})", "give a weight of 0 or more")
+        if not any(weight > 0 for weight in objective.weights.values()):
+            raise SpecError("objective.weights", "are all zero", "give at least one term a positive weight")
+    for term, bound in objective.bounds.items():
+        if term not in OBJECTIVE_TERMS:
+            raise SpecError(f"objective.bounds.{term}", "is not an objective", f"use one of {list(OBJECTIVE_TERMS)}")
+        if term == kind.value:
+            raise SpecError(f"objective.bounds.{term}", f"bounds the objective being lowered (kind {kind.value})", "bound the other objectives, or lower another kind")
+        if bound <= 0:
+            raise SpecError(f"objective.bounds.{term}", f"must be positive (got {bound})", f"give an upper bound in {OBJECTIVE_UNITS[term]}")
 
 
 def _check_floating_base(base: BaseSpec) -> None:
