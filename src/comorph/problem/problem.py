@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import casadi as ca
@@ -146,6 +147,18 @@ class ProblemEvaluation:
 
     def design_dict(self, x: np.ndarray) -> dict[str, float]:
         return {name: float(v) for name, v in zip(self.robot.parameter_names, self.layout.design(x))}
+
+    @cached_property
+    def measures(self):
+        """The objectives a run can lower or bound (peak, rms, work, mass) with their gradients
+        (problem/objectives.py); built on first use."""
+        from comorph.problem.objectives import Measures  # it reads this module's problems
+
+        return Measures(self)
+
+    def objective_values(self, x: np.ndarray) -> dict[str, float]:
+        """{"peak", "rms", "work", "mass"} at x, SI units (N or N m, N or N m, J, kg)."""
+        return self.measures.values(x)
 
 
 class CoDesignProblem(ProblemEvaluation):
