@@ -49,6 +49,7 @@ from comorph.solve import (
     ForceStrategy,
     IterationRecord,
     Linearization,
+    ObjectiveOptions,
     OptimizeOptions,
     OptimizeResult,
     QPSolver,
@@ -59,7 +60,7 @@ from comorph.solve import (
     solve_edit_step,
 )
 from comorph.solve.nlp import NLPOptions, NLPResult
-from comorph.spec import Spec, Transcription, load_spec, parse_spec, with_transcription
+from comorph.spec import ObjectiveKind, Spec, Transcription, load_spec, parse_spec, with_objective, with_transcription
 from comorph.version import __version__
 
 __all__ = [
@@ -75,6 +76,8 @@ __all__ = [
     "MultiTaskProblem",
     "NLPOptions",
     "NLPResult",
+    "ObjectiveKind",
+    "ObjectiveOptions",
     "OptimizeOptions",
     "OptimizeResult",
     "Peak",
@@ -100,5 +103,6 @@ __all__ = [
     "problem_from_spec",
     "retract",
     "solve_edit_step",
+    "with_objective",
     "with_transcription",
 ]

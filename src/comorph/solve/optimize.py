@@ -12,7 +12,8 @@ from qpsolvers.exceptions import QPError
 from comorph.errors import ComorphError, printable
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import EditStep, Linearization
-from comorph.solve.options import EditMode, ForceStrategy, IterationRecord, OptimizeOptions, OptimizeResult, StopReason, effort_text
+from comorph.solve.objective_step import broken_bound, measure_text, objective_name, objective_value, resolved_objective
+from comorph.solve.options import EditMode, ForceStrategy, IterationRecord, ObjectiveOptions, OptimizeOptions, OptimizeResult, StopReason, effort_text
 from comorph.solve.retraction import retract
 from comorph.solve.strategies import make_strategy
 
@@ -37,6 +38,7 @@ def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, reques
         inequality_violation=problem.inequality_violation(x),
         design=problem.design_dict(x),
         timings=timings or {},
+        objectives=problem.objective_values(x),
     )
 
 
@@ -45,15 +47,22 @@ def stop_message(request: str, why: str) -> str:
     return f"The last step asked for {request}; {why}."
 
 
-def check_starting_point(problem: CoDesignProblem, x0: np.ndarray, options: OptimizeOptions) -> None:
-    """Refuse a start off the manifold: every accepted point must be valid, the first one too."""
-    make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy)  # options make sense
+def check_starting_point(problem: CoDesignProblem, x0: np.ndarray, options: OptimizeOptions) -> ObjectiveOptions:
+    """Refuse a start off the manifold (every accepted point must be valid, the first one too) or,
+    in force and motion modes, past a bound of the objective; returns the objective of the run."""
+    objective = resolved_objective(problem, x0, options.objective)
+    make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy, objective)  # options make sense
     error, violation = problem.constraint_error(x0), problem.inequality_violation(x0)
     if error > options.error_threshold or violation > options.inequality_tolerance:
         raise ComorphError(
             f"the starting point violates the constraints (E = {error:.3g}, worst: "
             f"{problem.tightest_inequality(x0)}); re-create it from the spec"
         )
+    broken = broken_bound(problem, x0, objective) if options.mode is not EditMode.PARAMETER else ""
+    if broken:
+        term = next(t for t, b in objective.bounds.items() if not problem.measures.value(x0, t) <= b)
+        raise ComorphError(f"objective.bounds.{term}: at the start {broken}; raise the bound, or start from a point within it (--from-run)")
+    return objective
 
 
 def optimize(
@@ -62,9 +71,12 @@ def optimize(
     options: OptimizeOptions = OptimizeOptions(),
     on_iteration: Callable[[IterationRecord, np.ndarray], None] | None = None,
 ) -> OptimizeResult:
-    """Run edit steps from x0; every accepted point is retracted and re-checked before it counts."""
-    strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy)
-    check_starting_point(problem, x0, options)
+    """Run edit steps from x0; every accepted point is retracted and re-checked before it counts. In
+    force and motion modes a step counts only if the objective (options.objective, else the spec's)
+    falls and every bound of it holds."""
+    objective = check_starting_point(problem, x0, options)
+    strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy, objective)
+    lowered = options.mode is not EditMode.PARAMETER  # a parameter edit lowers nothing and keeps no bound
     x = x0.copy()
     history: list[IterationRecord] = []
     for iteration in range(1, options.iterations + 1):
@@ -76,6 +88,7 @@ def optimize(
         message = ""
         peak = problem.peak(x)
         unit = problem.robot.actuators[peak.actuator].unit
+        before = objective_value(problem, x, objective)
         while scale >= options.min_fraction:
             t0 = time.perf_counter()
             try:
@@ -98,14 +111,14 @@ def optimize(
                 scale /= 2.0
                 continue
             valid = error <= options.error_threshold and violation <= options.inequality_tolerance
-            new_peak = problem.peak_actuator_force(candidate)
-            if valid and (not request.descent or new_peak < peak.force):
+            after = objective_value(problem, candidate, objective)
+            broken = broken_bound(problem, candidate, objective) if valid and lowered else ""
+            if valid and not broken and (not request.descent or after < before):
                 accepted = (candidate, scale * step.fraction, step.message)
                 break
-            if valid:  # a descent request whose peak did not fall: the steps shrink below use
+            if valid:  # a descent request whose objective did not fall, or a bound broken: the steps shrink below use
                 failure = StopReason.STALLED
-                before, after = effort_text(peak.force, unit), effort_text(new_peak, unit)
-                outcome = f"did not lower the {before} peak" if after == before else f"left the peak at {after} (it was {before})"
+                outcome = broken or _no_fall(problem, objective, before, after, unit)
                 message = f"even {scale:.1%} of it (the smallest step tried) {outcome}"
             else:
                 failure = StopReason.ERROR_THRESHOLD
@@ -127,6 +140,16 @@ def optimize(
         if fraction < options.min_fraction:
             return OptimizeResult(x0, x, history, StopReason.STALLED, stop_message(request.description, f"only {fraction:.1%} of it was possible, limited by {limit}"))
     return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")
+
+
+def _no_fall(problem: CoDesignProblem, objective: ObjectiveOptions, before: float, after: float, peak_unit: str) -> str:
+    """What a step that did not lower the objective did, in words."""
+    if objective.kind.value == "peak":
+        was, now = effort_text(before, peak_unit), effort_text(after, peak_unit)
+        return f"did not lower the {was} peak" if now == was else f"left the peak at {now} (it was {was})"
+    name, kind = objective_name(problem, objective.kind), objective.kind.value
+    was, now = measure_text(problem, kind, before), measure_text(problem, kind, after)
+    return f"did not lower the {was} {name}" if now == was else f"left the {name} at {now} (it was {was})"
 
 
 def _retracted(problem: CoDesignProblem, x: np.ndarray) -> tuple[np.ndarray, float, float, str]:

@@ -10,6 +10,7 @@ from enum import Enum
 import numpy as np
 
 from comorph.solve.edit_step import QPSolver, StepWeights
+from comorph.spec import ObjectiveKind, ObjectiveSpec
 
 
 class ForceStrategy(str, Enum):
@@ -52,6 +53,38 @@ def effort_text(value: float, unit: str) -> str:
 
 
 @dataclass(frozen=True)
+class ObjectiveOptions:
+    """What force and motion modes lower (the spec's `objective`, solve/objective_step.py): `kind`,
+    the weights of a weighted sum (each term divided by its value at the run's start,
+    `normalizers`, filled in when the run starts so that a resumed run divides by the same), and
+    upper bounds (SI units) that every accepted point keeps."""
+
+    kind: ObjectiveKind = ObjectiveKind.PEAK
+    weights: dict[str, float] = field(default_factory=dict)
+    bounds: dict[str, float] = field(default_factory=dict)
+    normalizers: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", ObjectiveKind(self.kind))  # from result.json: a plain string
+
+    @classmethod
+    def from_spec(cls, spec: ObjectiveSpec) -> ObjectiveOptions:
+        return cls(spec.kind, dict(spec.weights or {}), dict(spec.bounds))
+
+    @property
+    def terms(self) -> list[str]:
+        """The measures the objective is made of (a weighted sum's terms of non-zero weight)."""
+        if self.kind is ObjectiveKind.WEIGHTED:
+            return [term for term, weight in self.weights.items() if weight > 0]
+        return [self.kind.value]
+
+    @property
+    def is_plain_peak(self) -> bool:
+        """The paper's objective alone: lowered by the peak strategies (minimax or the paper's rule)."""
+        return self.kind is ObjectiveKind.PEAK and not self.bounds
+
+
+@dataclass(frozen=True)
 class OptimizeOptions:
     mode: EditMode = EditMode.FORCE
     iterations: int = 1000
@@ -64,6 +97,7 @@ class OptimizeOptions:
     weights: StepWeights = StepWeights()
     solver: QPSolver = QPSolver.ACTIVE_SET
     strategy: ForceStrategy = ForceStrategy.MINIMAX  # force and motion modes: how the peak is lowered (minimax won on every example, benchmarks/RESULTS.md)
+    objective: ObjectiveOptions | None = None  # force and motion modes: what is lowered; None: the spec's `objective`
 
 
 @dataclass
@@ -80,6 +114,7 @@ class IterationRecord:
     inequality_violation: float
     design: dict[str, float]
     timings: dict[str, float] = field(default_factory=dict)
+    objectives: dict[str, float] = field(default_factory=dict)  # peak, rms, work and mass at the accepted point
 
 
 @dataclass

@@ -11,7 +11,9 @@ from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import EditRequest
 from comorph.solve.minimax import Minimax
-from comorph.solve.options import EditMode, ForceStrategy, effort_text
+from comorph.solve.objective_step import ObjectiveDescent, objective_name
+from comorph.solve.options import EditMode, ForceStrategy, ObjectiveOptions, effort_text
+from comorph.spec import ObjectiveKind
 
 
 @dataclass(frozen=True)
@@ -50,7 +52,9 @@ class ParameterDriven:
         return request
 
 
-def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | None = None, delta: float | None = None, rate: float = 0.01, strategy: ForceStrategy = ForceStrategy.PAPER):
+def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | None = None, delta: float | None = None, rate: float = 0.01, strategy: ForceStrategy = ForceStrategy.PAPER, objective: ObjectiveOptions | None = None):
+    """The strategy of a mode: a parameter edit, or (force and motion modes) the peak lowered by
+    minimax or the paper's rule, or any other objective (or bounds) by its descent step."""
     if mode is EditMode.PARAMETER:
         names = problem.robot.parameter_names
         if parameter is None or delta is None:
@@ -60,7 +64,12 @@ def make_strategy(mode: EditMode, problem: CoDesignProblem, parameter: str | Non
         return ParameterDriven(parameter, delta)
     if not 0.0 < rate < 1.0:
         raise ComorphError(f"--rate: {rate} is not a fraction in (0, 1); use e.g. 0.01 for -1 % per step")
+    if objective is not None and not objective.is_plain_peak:
+        if strategy is ForceStrategy.PAPER:
+            raise ComorphError(f"--strategy paper pins the single peak force; the {objective_name(problem, objective.kind)} (or bounds) is lowered by its own step: drop --strategy paper")
+        if mode is EditMode.MOTION and objective.kind is ObjectiveKind.MASS:
+            raise ComorphError("objective.kind: the total mass depends on the design only, which --mode motion pins; use --mode force, or another objective")
+        return ObjectiveDescent(objective, rate=rate, pin_design=mode is EditMode.MOTION)
     if strategy is ForceStrategy.MINIMAX:
-
         return Minimax(rate=rate, pin_design=mode is EditMode.MOTION)
     return ForceDriven(rate=rate, pin_design=mode is EditMode.MOTION)
