@@ -30,8 +30,9 @@ from comorph.record.run_directory import lock_owner
 from comorph.record.run_points import load_run_points
 from comorph.record.run_record import RESUMABLE, RunRecorder, load_history, load_run, options_from_dict
 from comorph.solve.nlp import NLP_SOLVER, NLPOptions, NLPResult, solve_peak_force_nlp
+from comorph.solve.objective_step import objective_name
 from comorph.solve.optimize import check_starting_point, optimize
-from comorph.solve.options import EditMode, IterationRecord, OptimizeOptions, OptimizeResult, StopReason
+from comorph.solve.options import EditMode, IterationRecord, ObjectiveOptions, OptimizeOptions, OptimizeResult, StopReason
 from comorph.solve.restoration import restore_feasibility
 from comorph.spec import Spec, load_spec
 
@@ -124,7 +125,10 @@ class Run:
     def optimize_nlp(self, options: NLPOptions = NLPOptions(), directory: str | Path | None = None, overwrite: bool = False) -> NLPResult:
         """Minimise the peak force with one IPOPT NLP from the current point (the monolithic baseline,
         or a polish after edit steps; `pin_design` for motion only); recorded as one iteration."""
-        recorded = OptimizeOptions(mode=EditMode.MOTION if options.pin_design else EditMode.FORCE)
+        objective = ObjectiveOptions.from_spec(self.spec.objective)
+        if not objective.is_plain_peak:
+            raise ComorphError(f"--solver ipopt minimises the peak force alone, and the spec's objective is the {objective_name(self.problem, objective.kind)}{' with bounds' if objective.bounds else ''}; use --solver edit")
+        recorded = OptimizeOptions(mode=EditMode.MOTION if options.pin_design else EditMode.FORCE, objective=objective)
 
         def solve(callback: IterationCallback) -> NLPResult:
             nlp = solve_peak_force_nlp(self.problem, self.x, options)
@@ -134,7 +138,8 @@ class Run:
         return self._run(recorded, directory, None, solve, solver=NLP_SOLVER, overwrite=overwrite)
 
     def _run(self, options: OptimizeOptions, directory, on_iteration: IterationCallback | None, solve, solver: str | None = None, overwrite: bool = False):
-        check_starting_point(self.problem, self.x, options)  # before anything is written
+        objective = check_starting_point(self.problem, self.x, options)  # before anything is written
+        options = dataclasses.replace(options, objective=objective)  # recorded as run: the spec's, a weighted sum's normalizers
         if directory is not None:
             self.directory = Path(directory)
         if self.directory is not None and self.from_run is not None and self.directory.resolve() == self.from_run.resolve():
@@ -190,6 +195,16 @@ class Run:
     def peak_actuator_force(self, x: np.ndarray | None = None) -> float:
         """The peak actuator force (N or N m) of the current point, or of x."""
         return self.problem.peak_actuator_force(self.x if x is None else x)
+
+    def objectives(self) -> dict[str, dict[str, float]]:
+        """Every objective (peak, rms, work, mass; SI units) at the start and at the current point:
+        {"initial": {...}, "final": {...}}, as result.json's `objectives`."""
+        return {"initial": self.problem.objective_values(self.x_initial), "final": self.problem.objective_values(self.x)}
+
+    @property
+    def objective(self) -> ObjectiveOptions:
+        """What the run lowers: its options' objective once optimised, else the spec's."""
+        return self.options.objective if self.options is not None and self.options.objective is not None else ObjectiveOptions.from_spec(self.spec.objective)
 
     @property
     def design(self) -> dict[str, float]:

@@ -20,8 +20,9 @@ from comorph.record.run_directory import check_run_directory
 from comorph.record.table import effort_label
 from comorph.run import Run
 from comorph.solve.nlp import NLPResult, OptimizeSolver, nlp_options_for
+from comorph.solve.objective_step import measure_text, objective_name, objective_value
 from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions, OptimizeResult, StopReason, effort_text
-from comorph.spec import Transcription, load_spec, with_transcription
+from comorph.spec import OBJECTIVE_TERMS, ObjectiveKind, Transcription, load_spec, with_objective, with_transcription
 
 
 def chosen_mode(mode: EditMode | None, parameter: str | None, delta: float | None) -> EditMode:
@@ -38,19 +39,20 @@ def chosen_mode(mode: EditMode | None, parameter: str | None, delta: float | Non
     return mode
 
 
-def stop_text(result: OptimizeResult | NLPResult, iterations: int) -> str:
+def stop_text(result: OptimizeResult | NLPResult, iterations: int, lowered: str = "peak") -> str:
     """Why the run stopped, for the robot's designer: what stopped it, then what the last step asked for."""
     if isinstance(result, NLPResult):  # one solve, not edit iterations
         return f"stopped: {result.stop_reason.value}. {result.message}".rstrip()
     text = f"stopped after {len(result.history)} of {iterations} iterations: {result.stop_reason.value}."
     if result.stop_reason is StopReason.ITERATION_LIMIT:
-        return text + " More iterations (--iterations) may lower the peak further."
+        return text + f" More iterations (--iterations) may lower the {lowered} further."
     return f"{text} {result.message}" if result.message else text
 
 # What a run's options are made of (parameter: as written): --resume takes them from the run, so none may be given with it.
 RUN_CHOICES = {
     "spec_path": "SPEC", "mode": "--mode", "parameter": "--param", "delta": "--delta", "iterations": "--iterations", "rate": "--rate", "strategy": "--strategy",
     "out": "--out", "from_run": "--from-run", "solver": "--solver", "overwrite": "--overwrite", "transcription": "--transcription", "collocation": "--collocation",
+    "objective": "--objective",
 }
 
 
@@ -106,6 +108,7 @@ def register(app: typer.Typer) -> None:
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace the run already in --out (deleting that directory first)."),
         transcription: Transcription | None = typer.Option(None, "--transcription", show_default=False, help="Override the spec's task.transcription: hermite (one continuous curve, the physics at collocation points between frames too) or frames (the paper's: the motion at its frames only)."),
         collocation: int | None = typer.Option(None, "--collocation", show_default=False, help="Override the spec's task.collocation: collocation points inside every interval (hermite)."),
+        objective: ObjectiveKind | None = typer.Option(None, "--objective", show_default=False, help="Override the spec's objective.kind (force and motion modes): peak (default), rms (actuator force over the motion), work (positive mechanical work), mass, or weighted (the spec's objective.weights); the spec's objective.bounds still hold."),
     ) -> None:
         """Co-optimise design and motion so the task needs less actuator force."""
         warnings.showwarning = show_warning
@@ -123,6 +126,8 @@ def register(app: typer.Typer) -> None:
                     fail("give either SPEC or --from-run, not both; --from-run uses the spec of that run")
                 if transcription is not None or collocation is not None:
                     fail("--transcription and --collocation apply to a new run of a SPEC; --from-run keeps the motion of that run as it is")
+                if objective is not None:
+                    fail("--objective applies to a new run of a SPEC; --from-run lowers what the spec of that run says (its objective.kind)")
                 if out is not None and out.resolve() == from_run.resolve():
                     fail(f"--out: {out} is the run this one continues; give another --out so that run is kept")
                 if out is not None:
@@ -131,7 +136,7 @@ def register(app: typer.Typer) -> None:
             else:
                 if out is not None:
                     check_run_directory(out, overwrite, command_line=True)
-                spec = with_transcription(load_spec(spec_path or bundled_spec()), transcription, collocation)
+                spec = with_objective(with_transcription(load_spec(spec_path or bundled_spec()), transcription, collocation), objective)
                 run = Run.from_spec(spec, say=console.print)
             options = OptimizeOptions(mode=mode, iterations=iterations, parameter=parameter, delta=delta, rate=rate, strategy=strategy)
             out = out or new_run_directory(f"{run.spec.name}-{mode.value}")
@@ -140,7 +145,10 @@ def register(app: typer.Typer) -> None:
             peak0 = problem.peak(x0)
             unit = {a.name: a.unit for a in problem.robot.actuators}  # N or N m, by the critical actuator
             resumed = f", resumed after iteration {run.record['iterations']}" if resume is not None else ""
-            console.print(f"[bold]{escape(run.spec.name)}[/]: {problem.layout.size} variables, mode {mode.value}, initial peak {effort_text(peak0.force, problem.robot.actuators[peak0.actuator].unit)}{resumed}")
+            lowered = run.options.objective if resume is not None and run.options is not None and run.options.objective is not None else run.objective
+            kind = lowered.kind.value
+            lowering = "" if mode is EditMode.PARAMETER or lowered.is_plain_peak else f", lowering the {objective_name(problem, kind)}" + (" within bounds on " + ", ".join(objective_name(problem, t) for t in lowered.bounds) if lowered.bounds else "")
+            console.print(f"[bold]{escape(run.spec.name)}[/]: {problem.layout.size} variables, mode {mode.value}{lowering}, initial peak {effort_text(peak0.force, problem.robot.actuators[peak0.actuator].unit)}{resumed}")
             with stop_requests() as stop:
                 if resume is None and solver is OptimizeSolver.IPOPT:
                     result = run.optimize_nlp(nlp_options_for(mode), directory=out, overwrite=overwrite)
@@ -151,6 +159,8 @@ def register(app: typer.Typer) -> None:
 
                         def on_iteration(record, x) -> None:
                             text = f"peak {effort_text(record.peak_actuator_force, unit[record.peak_actuator]):>10}  E {record.constraint_error:.1e}"
+                            if kind != "peak" and mode is not EditMode.PARAMETER:
+                                text = f"{objective_name(problem, kind)} {measure_text(problem, kind, objective_value(problem, x, lowered)):>10}  " + text
                             progress.update(bar, completed=record.iteration, description=text)
                             stop.check()
 
@@ -164,13 +174,15 @@ def register(app: typer.Typer) -> None:
             fail(f"interrupted; the accepted iterations so far are in {out}, and comorph optimize --resume {out} continues the run" if out else "interrupted before the run started")
         final = problem.peak(result.x)
         change = 100.0 * (final.force - peak0.force) / peak0.force
-        console.print(stop_text(result, iterations), highlight=False, soft_wrap=True)
+        console.print(stop_text(result, iterations, objective_name(problem, kind) if mode is not EditMode.PARAMETER else "peak"), highlight=False, soft_wrap=True)
         units = problem.robot.actuators[peak0.actuator].unit, problem.robot.actuators[final.actuator].unit
         console.print(f"{effort_label({a.unit for a in problem.robot.actuators}, with_unit=False)} {effort_text(peak0.force, units[0])} -> {effort_text(final.force, units[1])} ({change:+.1f} %), E = {problem.constraint_error(result.x):.1e}", highlight=False)
         if run.spec.multi_task:
             before, after = problem.peak_per_task(x0), problem.peak_per_task(result.x)
             task_unit = problem.robot.actuators[final.actuator].unit
             console.print("per task: " + ", ".join(f"{name} {effort_text(before[name], task_unit)} -> {effort_text(after[name], task_unit)}" for name in before), highlight=False)
+        before, after = problem.objective_values(x0), problem.objective_values(result.x)
+        console.print("objectives: " + ", ".join(f"{objective_name(problem, term)} {measure_text(problem, term, before[term])} -> {measure_text(problem, term, after[term])}" for term in OBJECTIVE_TERMS), highlight=False, soft_wrap=True)
         console.print(f"run record: {out}/result.json, history.jsonl, design.yaml", highlight=False, soft_wrap=True)
         try:
             if verify:  # before the report, which shows the verification first

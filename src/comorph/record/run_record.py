@@ -31,7 +31,7 @@ from comorph.errors import ComorphError
 from comorph.problem.multitask import MultiTaskProblem
 from comorph.problem.problem import CoDesignProblem
 from comorph.record.run_directory import RunLock, lock_owner, prepare_run_directory, process_identity
-from comorph.solve.options import IterationRecord, OptimizeOptions, OptimizeResult
+from comorph.solve.options import IterationRecord, ObjectiveOptions, OptimizeOptions, OptimizeResult
 from comorph.spec import Spec, spec_to_dict
 from comorph.version import __version__
 
@@ -68,6 +68,9 @@ def options_to_dict(options: OptimizeOptions) -> dict:
 def options_from_dict(data: dict, directory: Path) -> OptimizeOptions:
     defaults, values = OptimizeOptions(), {}
     for field in dataclasses.fields(OptimizeOptions):
+        if field.name == "objective":  # None (the spec's) in a record from before objectives: the peak
+            values["objective"] = ObjectiveOptions(**data["objective"]) if data.get("objective") else None
+            continue
         if field.name not in data:
             raise ComorphError(f"{directory}/result.json: has no option '{field.name}' (recorded by an older comorph); start the run again with --overwrite")
         default, value = getattr(defaults, field.name), data[field.name]
@@ -96,6 +99,7 @@ def point_summary(problem: CoDesignProblem | MultiTaskProblem, x: np.ndarray) ->
         "inequality_violation": problem.inequality_violation(x),
         "design": problem.design_dict(x),
         "total_mass": problem.robot.total_mass(problem.layout.design(x)),
+        "objectives": problem.objective_values(x),
         # Per frame, as the plan's frames (the forces at the frame nodes)...
         "q": problem.layout.q(x).tolist(),
         "tau": tau[frames].tolist(),
@@ -127,6 +131,7 @@ def multi_task_summary(problem: MultiTaskProblem, x: np.ndarray) -> dict:
         "inequality_violation": problem.inequality_violation(x),
         "design": problem.design_dict(x),
         "total_mass": problem.robot.total_mass(problem.layout.design(x)),
+        "objectives": problem.objective_values(x),  # over all tasks: the largest peak, rms of all motions, summed work
         "tasks": tasks,
     }
 
@@ -225,6 +230,8 @@ class RunRecorder:
 
     def _commit(self, x: np.ndarray, iterations: int, status: str, stop_reason: str | None = None, message: str = "") -> None:
         options = self.options
+        final = point_summary(self.problem, x)
+        objective = options.objective or ObjectiveOptions.from_spec(self.spec.objective)
         result = {
             "comorph_version": __version__,
             "spec_name": self.spec.name,
@@ -244,8 +251,10 @@ class RunRecorder:
             "tasks": self.spec.task_names if self.spec.multi_task else None,
             "actuators": self.problem.robot.actuator_names,
             "joints": self.problem.robot.joint_names,
+            "objective": {"kind": objective.kind.value, "weights": objective.weights, "bounds": objective.bounds, "normalizers": objective.normalizers},
+            "objectives": {"initial": self.initial_summary["objectives"], "final": final["objectives"]},
             "initial": self.initial_summary,
-            "final": point_summary(self.problem, x),
+            "final": final,
             "design": self.problem.design_dict(x),
             "x_initial": self.x_initial.tolist(),
             "x_final": x.tolist(),

@@ -21,12 +21,18 @@ from comorph.spec import LinearActuatorSpec, Spec, load_spec
 MM_PER_M = 1000.0  # design parameters are lengths in m; tables show them in mm
 
 
+OBJECTIVE_LABELS = {"rms": "rms", "work": "positive work", "mass": "mass", "weighted": "weighted sum"}
+
+
 def run_label(run: dict) -> str:
-    """What a run did, in a few words: design optimised, motion optimised, or its length edit."""
-    if run["mode"] == "force":
-        return "design optimised"
-    if run["mode"] == "motion":
-        return "motion optimised"
+    """What a run did, in a few words: design optimised, motion optimised, or its length edit; with
+    what it lowered when that is not the peak alone ("design optimised for rms", "... within bounds")."""
+    if run["mode"] in ("force", "motion"):
+        objective = run.get("objective") or {}
+        kind = objective.get("kind", "peak")
+        label = "design optimised" if run["mode"] == "force" else "motion optimised"
+        label += f" for {OBJECTIVE_LABELS[kind]}" if kind in OBJECTIVE_LABELS else ""
+        return label + (" within bounds" if objective.get("bounds") else "")
     return f"{run['parameter']} {MM_PER_M * run['delta']:+g} mm/step"
 
 
@@ -151,11 +157,18 @@ def comparison_rows(runs: list[ComparedRun | dict]) -> tuple[list[ComparisonColu
         ComparisonRow(effort_label(all_units), [float(c.point["peak_actuator_force"]) for c in columns], ".4g", units=peak_units if all(peak_units) else None),
         ComparisonRow("critical actuator", [_critical(c.point) for c in columns]),
         *[ComparisonRow(f"peak, task {task}", [_number(c.point.get("peak_per_task", {}).get(task)) for c in columns], ".4g", units=task_units if all(task_units) else None) for task in tasks],
+        ComparisonRow(effort_label(all_units).replace("peak", "rms"), [_objective(c.point, "rms") for c in columns], ".4g", units=peak_units if all(peak_units) and len(all_units) == 1 else None),
+        ComparisonRow("positive work (J)", [_objective(c.point, "work") for c in columns], ".4g"),
         ComparisonRow("constraint error E", [float(c.point["constraint_error"]) for c in columns], ".1e"),
         ComparisonRow("total mass (kg)", [float(c.point["total_mass"]) for c in columns], ".3f"),
         ComparisonRow("iterations", [None if c.run is None else int(c.run["iterations"]) for c in columns]),
     ]
     return columns, design, summary
+
+
+def _objective(point: dict, term: str) -> float | None:
+    """A point's objective (result.json's `objectives`), blank for a run recorded before them."""
+    return _number(point.get("objectives", {}).get(term))
 
 
 def _number(value) -> float | None:
