@@ -179,7 +179,7 @@ def test_an_interrupted_run_reads_stopped_and_resumes_in_place(start, unkilled, 
     assert not (tmp_path / "run" / "run.lock").exists()
     seen = []
     resumed = comorph.Run.load(tmp_path / "run")
-    assert resumed.status == "stopped" and resumed.options == comorph.OptimizeOptions(iterations=ITERATIONS)
+    assert resumed.status == "stopped" and resumed.options == comorph.OptimizeOptions(iterations=ITERATIONS, objective=comorph.ObjectiveOptions())  # the objective as resolved: the spec's, the peak
     result = resumed.resume(on_iteration=lambda r, x: seen.append(r.iteration))
     assert seen == [3, 4] and [r.iteration for r in result.history] == [1, 2, 3, 4]
     assert np.array_equal(resumed.x_initial, np.array(unkilled["x_initial"]))
