@@ -284,6 +284,17 @@ def test_the_floating_base_quadruped_lowers_its_work():
     assert_lowered_and_valid(problem, x0, objective, accepted)
 
 
+def test_a_multi_task_run_lowers_the_rms_of_all_its_tasks():
+    problem = comorph.problem_from_spec(comorph.parse_spec(two_task_data()))
+    x0 = problem.initial_guess()
+    objective, result, accepted = run_objective(problem, x0, ObjectiveOptions(ObjectiveKind.RMS, bounds={"work": 2.0 * problem.objective_values(x0)["work"]}), iterations=3)
+    value = problem.objective_values(x0)["rms"]
+    for record, x in accepted:
+        assert problem.constraint_error(x) <= 1e-6 and problem.inequality_violation(x) <= 1e-9
+        assert record.objectives["rms"] < value and record.objectives["work"] <= objective.bounds["work"]
+        value = record.objectives["rms"]
+
+
 def test_objectives_that_cannot_be_lowered_so_are_refused(manipulator_run):
     problem, x0 = manipulator_run
     with pytest.raises(comorph.ComorphError, match="--strategy paper"):
