@@ -20,7 +20,7 @@ from comorph import ObjectiveKind, ObjectiveOptions, OptimizeOptions, SpecError
 from comorph.export.urdf_export import urdf_text
 from comorph.problem.objectives import TERMS
 from comorph.solve.objective_step import objective_value, resolved_objective
-from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, problem_in
+from conftest import FOURBAR_ARM, MANIPULATOR, MIXED_ARM, QUADRUPED_SERVO, in_transcription, problem_in
 from pinocchio_reference import assert_physical
 from test_multitask import two_task_data
 
@@ -282,6 +282,13 @@ def test_the_floating_base_quadruped_lowers_its_work():
     x0 = problem.initial_guess()
     objective, result, accepted = run_objective(problem, x0, ObjectiveOptions(ObjectiveKind.WORK), iterations=3)
     assert_lowered_and_valid(problem, x0, objective, accepted)
+
+
+@pytest.mark.parametrize("spec_path, transcription, kind", [(FOURBAR_ARM, "hermite", ObjectiveKind.WORK), (FOURBAR_ARM, "frames", ObjectiveKind.RMS), (MIXED_ARM, "hermite", ObjectiveKind.RMS), (MIXED_ARM, "frames", ObjectiveKind.WORK)], ids=["fourbar-hermite-work", "fourbar-frames-rms", "mixed-hermite-rms", "mixed-frames-work"])
+def test_four_bar_and_mixed_actuators_lower_rms_and_work_in_both_transcriptions(spec_path, transcription, kind):
+    run = comorph.Run.from_spec(in_transcription(spec_path, transcription))
+    objective, result, accepted = run_objective(run.problem, run.x, ObjectiveOptions(kind), iterations=4)
+    assert_lowered_and_valid(run.problem, run.x, objective, accepted)
 
 
 def test_a_multi_task_run_lowers_the_rms_of_all_its_tasks():
