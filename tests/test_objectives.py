@@ -302,8 +302,22 @@ def test_a_multi_task_run_lowers_the_rms_of_all_its_tasks():
         value = record.objectives["rms"]
 
 
+def test_the_peak_lowered_under_a_work_bound(manipulator_run):
+    """The peak through its epigraph (not minimax) when a bound is given: it falls, the work stays below."""
+    problem, x0 = manipulator_run
+    bound = 1.05 * problem.objective_values(x0)["work"]
+    objective, result, accepted = run_objective(problem, x0, ObjectiveOptions(ObjectiveKind.PEAK, bounds={"work": bound}), iterations=6)
+    assert_lowered_and_valid(problem, x0, objective, accepted)
+    assert "the positive work at most" in accepted[-1][0].request
+
+
 def test_objectives_that_cannot_be_lowered_so_are_refused(manipulator_run):
     problem, x0 = manipulator_run
+    data = yaml.safe_load(MANIPULATOR.read_text())
+    data["objective"] = {"kind": "rms"}
+    run = comorph.Run(comorph.parse_spec(data), problem, x0)
+    with pytest.raises(comorph.ComorphError, match="--solver ipopt minimises the peak force alone"):
+        run.optimize_nlp()
     with pytest.raises(comorph.ComorphError, match="--strategy paper"):
         comorph.optimize(problem, x0, OptimizeOptions(iterations=1, strategy=comorph.ForceStrategy.PAPER, objective=ObjectiveOptions(ObjectiveKind.RMS)))
     with pytest.raises(comorph.ComorphError, match="--mode motion"):
