@@ -90,6 +90,23 @@ def test_rms_and_work_match_dense_sampling_of_the_curve_hermite(spec_path, collo
     assert values["peak"] == problem.peak_actuator_force(x)
 
 
+@pytest.fixture(scope="module")
+def walking_hermite():
+    """The servo quadruped's walk in continuous time (floating base, contacts, 4 s as the README's)."""
+    return problem_in(QUADRUPED_SERVO, "hermite", duration=4.0)
+
+
+def test_the_floating_base_walk_in_continuous_time_matches_dense_sampling(walking_hermite):
+    problem = walking_hermite
+    x = problem.initial_guess()
+    values = problem.objective_values(x)
+    rms, work = dense_measures(problem, x)
+    assert values["rms"] == pytest.approx(rms, rel=1e-6)
+    assert values["work"] == pytest.approx(node_work(problem, x), rel=1e-8)
+    # 14 servos' powers cross zero between the nodes (83 ms apart): the trapezoid is 2.8 % off here.
+    assert values["work"] == pytest.approx(work, rel=5e-2)
+
+
 @pytest.mark.parametrize("spec_path", [MANIPULATOR, FOURBAR_ARM, QUADRUPED_SERVO], ids=["manipulator", "fourbar", "quadruped_servo"])
 def test_rms_and_work_in_the_frame_transcription(spec_path):
     """At the frames: the rms exactly the curve's forces (linear between frames); the work from the
@@ -172,7 +189,15 @@ GRADIENT_CASES = [(MANIPULATOR, "hermite"), (MANIPULATOR, "frames"), (FOURBAR_AR
 
 @pytest.mark.parametrize("spec_path, transcription", GRADIENT_CASES, ids=[f"{s.parent.name}-{t}" for s, t in GRADIENT_CASES])
 def test_every_gradient_matches_central_differences_over_all_variables(spec_path, transcription):
-    problem = problem_in(spec_path, transcription)
+    assert_gradients_match_differences(problem_in(spec_path, transcription))
+
+
+@pytest.mark.slow
+def test_every_gradient_of_the_continuous_time_walk_matches_central_differences(walking_hermite):
+    assert_gradients_match_differences(walking_hermite)  # 1927 variables
+
+
+def assert_gradients_match_differences(problem):
     x = generic_point(problem, seed=11)
     measures = problem.measures
     step = 1e-6
