@@ -11,7 +11,9 @@ and the wall-clock time of the run (this machine, whatever else runs on it).
 
 from __future__ import annotations
 
-import common  # noqa: F401,I001 (first: pins BLAS to one thread)
+# isort: off
+import common  # (first, before numpy: pins BLAS to one thread)
+# isort: on
 
 import argparse
 import time

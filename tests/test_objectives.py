@@ -354,6 +354,7 @@ def test_objectives_that_cannot_be_lowered_so_are_refused(manipulator_run):
 # ---- the record ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_result_json_reports_every_objective_whatever_the_objective(tmp_path):
     data = yaml.safe_load(MANIPULATOR.read_text())
     data["objective"] = {"kind": "weighted", "weights": {"rms": 1.0, "work": 0.5}, "bounds": {"mass": 7.0}}
@@ -374,6 +375,8 @@ def test_result_json_reports_every_objective_whatever_the_objective(tmp_path):
     shown = subprocess.run([sys.executable, "-m", "comorph", "show", str(tmp_path / "run")], capture_output=True, text=True)
     assert shown.returncode == 0, shown.stderr
     assert "rms actuator force (N)" in shown.stdout and "positive work (J)" in shown.stdout and "weighted sum within bounds" in shown.stdout
+    report = run.report().read_text()  # the report's comparison has the same rows
+    assert "rms actuator force (N)" in report and "positive work (J)" in report
 
 
 def test_cli_objective_overrides_the_spec_and_names_it(tmp_path):
