@@ -65,16 +65,28 @@ class TaskMeasures:
         self.weights = trapezoid_weights(self.times)
 
     @cached_property
-    def power_set(self) -> NodeFunctionBounds:
-        """F_a (R(q, p)' qd)_a at every node: a NodeFunctionBounds with lower bound 0 and none
-        above, so its values and their Jacobian (through the node's stencil, its forces and the
-        design) are the powers themselves."""
-        robot, task = self.task.robot, self.task
+    def _power(self) -> tuple[ca.SX, ca.SX]:
+        """(F_a (R(q, p)' qd)_a, the force symbol): every actuator's power as SX of q, qd, tau, p."""
+        robot = self.task.robot
         tau = ca.SX.sym("tau", robot.na)
-        speeds = robot.moment_arm_expression.T @ robot.qd
-        power = tau * speeds
+        return tau * (robot.moment_arm_expression.T @ robot.qd), tau
+
+    @cached_property
+    def power_set(self) -> NodeFunctionBounds:
+        """The powers at every node as a NodeFunctionBounds with lower bound 0 and none above, so
+        its margins and their Jacobian (through the node's stencil, its forces and the design) are
+        the powers' own."""
+        robot, task = self.task.robot, self.task
+        power, tau = self._power
         labels = [task.transcription.node_label(n) for n in range(task.layout.nodes)]
         return NodeFunctionBounds("actuator_power", robot, task.layout, task.stencil, labels, power, tau, 0.0, np.inf, robot.actuator_names, "power")
+
+    @cached_property
+    def _power_values(self) -> ca.Function:
+        """The powers alone, mapped over the nodes (no Jacobian: what every recorded point needs)."""
+        robot = self.task.robot
+        power, tau = self._power
+        return ca.Function("actuator_power", [robot.q, robot.qd, tau, robot.p], [power]).map(len(self.times))
 
     def squared_force_integral(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """(sum_a int F_a^2 dt, its gradient over the task's forces (nodes, na))."""
@@ -84,7 +96,9 @@ class TaskMeasures:
 
     def powers(self, x: np.ndarray) -> np.ndarray:
         """(nodes, na) every actuator's power at every node (W)."""
-        return self.power_set.values(x)
+        layout = self.task.layout
+        q, qd, _ = self.task.stencil.motion(x)
+        return self._power_values(q.T, qd.T, layout.tau(x).T, layout.design(x)).full().T
 
     def power_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """(powers (nodes, na), their Jacobian (nodes * na, size), rows node by node)."""
