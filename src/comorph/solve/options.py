@@ -67,6 +67,9 @@ class ObjectiveOptions:
     def __post_init__(self):
         object.__setattr__(self, "kind", ObjectiveKind(self.kind))  # from result.json: a plain string
 
+    def __hash__(self) -> int:  # options stay hashable, as they were before objectives (dict fields)
+        return hash((self.kind, *(tuple(sorted(d.items())) for d in (self.weights, self.bounds, self.normalizers))))
+
     @classmethod
     def from_spec(cls, spec: ObjectiveSpec) -> ObjectiveOptions:
         return cls(spec.kind, dict(spec.weights or {}), dict(spec.bounds))
