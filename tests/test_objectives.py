@@ -371,6 +371,7 @@ def test_result_json_reports_every_objective_whatever_the_objective(tmp_path):
     # The options round-trip, normalizers included: a resumed run divides by the same values.
     again = comorph.Run.load(tmp_path / "run")
     assert again.options.objective == run.options.objective and set(again.options.objective.normalizers) == {"rms", "work"}
+    assert hash(again.options) == hash(run.options)
     # comorph show's rows (the report's comparison too)
     shown = subprocess.run([sys.executable, "-m", "comorph", "show", str(tmp_path / "run")], capture_output=True, text=True)
     assert shown.returncode == 0, shown.stderr
