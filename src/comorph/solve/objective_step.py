@@ -27,7 +27,7 @@ if E and the inequalities hold, the objective fell and every bound holds exactly
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import qpsolvers
@@ -137,6 +137,7 @@ class LinearModel:
     rows_z: sp.csr_matrix  # (rows, free)
     rows_e: sp.csr_matrix  # (rows, extras)
     rows_h: np.ndarray  # (rows,)
+    likely_active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # rows the active-set QP starts with
 
     @classmethod
     def smooth(cls, value: float, gradient: np.ndarray) -> LinearModel:
@@ -184,7 +185,11 @@ def linear_model(problem: CoDesignProblem, x: np.ndarray, term: str, free: np.nd
         rows_z = sp.vstack([sp.csr_matrix((count, len(free))), jacobian], format="csr")
         rows_e = sp.vstack([-identity, -identity], format="csr")
         rows_h = np.concatenate([s0, s0 - powers])
-        return LinearModel(value, gradient, weights, rows_z, rows_e, rows_h)
+        # Each slack ends on one of its two rows (a step lowering the work pulls every slack down):
+        # s >= 0 for a power at or below zero, s >= P + dP above. Starting from them saves the
+        # active-set QP a pass per slack.
+        likely_active = np.where(powers > 0.0, count + np.arange(count), np.arange(count))
+        return LinearModel(value, gradient, weights, rows_z, rows_e, rows_h, likely_active)
     raise ValueError(f"unknown measure {term!r}")
 
 
@@ -225,8 +230,11 @@ def solve_objective_step(
     no_extras = lambda matrix: sp.hstack([matrix, sp.csr_matrix((matrix.shape[0], total_extras))], format="csr")  # noqa: E731
     b_eq = -lin.r
     G_parts, h_parts, theta_parts = [no_extras(-A2z)], [lin.g - inequality_margins(lin.g, A2z, lin.fixed)], [np.zeros(A2z.shape[0])]
+    start_rows, offset = [], A2z.shape[0]
     for term, model in models.items():
         if model.rows_h.size:
+            start_rows += (offset + model.likely_active).tolist()
+            offset += model.rows_h.size
             G_parts.append(sp.hstack([model.rows_z, extra_block(term, model.rows_e)], format="csr"))
             h_parts.append(model.rows_h)
             theta_parts.append(np.zeros(model.rows_h.size))
@@ -257,7 +265,7 @@ def solve_objective_step(
         u = None
         if solver is QPSolver.ACTIVE_SET:
             key = ("objective", pin_design, objective.kind.value, tuple(terms), G.shape, G.indices.tobytes(), G.data.tobytes())
-            u = lin.least_norm_qp(key, A_eq, G_in).solve(b_eq, bound)
+            u = lin.least_norm_qp(key, A_eq, G_in).solve(b_eq, bound, start=start_rows or None)
         if u is None:
             fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
             options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
