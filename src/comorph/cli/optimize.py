@@ -21,6 +21,7 @@ from comorph.record.table import effort_label
 from comorph.run import Run
 from comorph.solve.nlp import NLPResult, OptimizeSolver, nlp_options_for
 from comorph.solve.objective_step import measure_text, objective_name, objective_value
+from comorph.solve.optimize import check_starting_point
 from comorph.solve.options import EditMode, ForceStrategy, OptimizeOptions, OptimizeResult, StopReason, effort_text
 from comorph.spec import OBJECTIVE_TERMS, ObjectiveKind, Transcription, load_spec, with_objective, with_transcription
 
@@ -149,6 +150,8 @@ def register(app: typer.Typer) -> None:
             kind = lowered.kind.value
             lowering = "" if mode is EditMode.PARAMETER or lowered.is_plain_peak else f", lowering the {objective_name(problem, kind)}" + (" within bounds on " + ", ".join(objective_name(problem, t) for t in lowered.bounds) if lowered.bounds else "")
             console.print(f"[bold]{escape(run.spec.name)}[/]: {problem.layout.size} variables, mode {mode.value}{lowering}, initial peak {effort_text(peak0.force, problem.robot.actuators[peak0.actuator].unit)}{resumed}")
+            if resume is None and solver is OptimizeSolver.EDIT:
+                check_starting_point(problem, run.x, options)  # a bad objective or bound says so before the progress bar
             with stop_requests() as stop:
                 if resume is None and solver is OptimizeSolver.IPOPT:
                     result = run.optimize_nlp(nlp_options_for(mode), directory=out, overwrite=overwrite)
