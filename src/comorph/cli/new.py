@@ -59,6 +59,11 @@ actuators:
   - {{type: rotary, name: shoulder_servo, joint: shoulder, stall_torque: 12.9, no_load_speed_deg_s: 222}}
   - {{type: rotary, name: elbow_servo, joint: elbow, stall_torque: 12.9, no_load_speed_deg_s: 222}}
 
+# What co-design lowers: the peak (as here), rms (the servo torques over the motion), work (their
+# positive mechanical work), mass, or weighted (with weights: {{peak: 1.0, mass: 10.0}}); bounds, e.g.
+# {{mass: 1.6}} (N m, J, kg), keep others below a value at every step. --objective overrides the kind.
+objective: {{kind: peak, bounds: {{}}}}
+
 # The task: where the end effector must be at each of `frames` instants over `duration` seconds
 # (here a 30 cm level move in 3 s). comorph finds the joint motion and the servo torques, then lowers
 # the peak torque by changing the motion and the design together. As written, the peak is the
