@@ -17,8 +17,10 @@ from comorph.plan.balance import support_halfplanes
 from comorph.plan.from_spec import plan_from_spec
 from comorph.plan.gaits import gait_plan
 from comorph.plan.inverse_kinematics import inverse_kinematics
+from comorph.solve.edit_step import Linearization, inequality_margins
+from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
-from comorph.solve.retraction import project_motion
+from comorph.solve.retraction import project_motion, retract
 
 SERVO = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
 LINEAR_SLOW = bundled_spec("quadruped_linear", "slow.yaml")
@@ -113,3 +115,24 @@ def test_the_retraction_keeps_a_plan_scale_that_equal_bounds_hold():
     y = project_motion(problem, x)
     assert problem.constraint_error(y) < 1e-10
     assert problem.layout.kappa(y)[2] == 1.0 and problem.layout.kappa(x0)[2] == 1.0
+
+
+@pytest.mark.slow
+def test_a_minimax_step_holds_rows_that_start_inside_their_margin_with_12_collocation_points():
+    """At 12 points per interval a swing foot starts 0.08 mm up at the first collocation point after
+    lift-off, inside the step's 0.1 mm margin: pushed out to it, the KKT answer missed its rows by 2e-7
+    and no step was found; held where they are, the step is exact and its retraction valid."""
+    spec = comorph.with_transcription(continuous_walk(SERVO, 4.0, 0.01), collocation=12)
+    problem = comorph.problem_from_spec(spec)
+    x = problem.initial_guess()
+    assert is_valid_start(problem, x)
+    lin = Linearization.at(problem, x)
+    margins = inequality_margins(lin.g, lin.A2, lin.fixed)
+    assert np.any(lin.g < margins)  # the case: rows inside their margin at a valid start
+    step = solve_minimax_step(problem, lin, x, 0.01)
+    assert step.dx is not None and step.fraction == 1.0, step.message
+    assert np.abs(lin.A1 @ step.dx + lin.r).max() < 1e-6
+    assert (lin.g + lin.A2 @ step.dx - np.minimum(margins, np.maximum(lin.g, 0.0))).min() > -1e-7
+    candidate = retract(problem, x + step.dx)
+    assert problem.constraint_error(candidate) < 1e-6 and problem.inequality_violation(candidate) <= 1e-9
+    assert problem.peak_actuator_force(candidate) < problem.peak_actuator_force(x)

@@ -77,7 +77,8 @@ def solve_minimax_step(
     select = sp.csc_matrix((sign, (np.arange(len(candidates)), tau_columns)), shape=(len(candidates), len(free)))
 
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
-    b_eq, h_in = -lin.r, lin.g - inequality_margins(lin.g, A2z, lin.fixed)
+    margins = inequality_margins(lin.g, A2z, lin.fixed)
+    b_eq, h_in = -lin.r, lin.g - margins
     # Band rows as G dz <= h_band - theta * rate * peak:  sign * dtau <= peak - sign * tau.
     band = select
     h_band = peak - sign * tau[candidates]
@@ -123,6 +124,14 @@ def solve_minimax_step(
         return dx
 
     dx = qp(1.0)
+    held = np.minimum(margins, np.maximum(lin.g, 0.0))
+    if dx is None and np.any(held < margins):
+        # Rows that start inside their margin must then only not get worse. Pushing them out to it
+        # can be ill-posed: with 12 points per interval a swing foot is 0.08 mm up at the first
+        # collocation point after lift-off (0.1 mm asked), which the curve cannot raise without
+        # changes that leave the KKT answer 2e-7 off its rows (and Clarabel failing).
+        h_in = lin.g - held
+        dx = qp(1.0)
     if dx is not None:
         return EditStep(dx, 1.0, True, "full step")
     # (A QP failure below is returned as reachable without dx: the caller tries a smaller band.
