@@ -109,6 +109,8 @@ def solve_minimax_step(
             return None
         return solution.x
 
+    missed = []  # answers found that missed the linearised rows (rejected below)
+
     def qp(theta: float) -> np.ndarray | None:
         u = solve(np.concatenate([h_in, h_band - theta * shrink]))
         if u is None:
@@ -116,8 +118,10 @@ def solve_minimax_step(
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
         if np.abs(A1z @ dz - b_eq).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
+            missed.append(theta)
             return None
         if (-A2z @ dz - h_in).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+            missed.append(theta)
             return None
         dx = np.zeros(n)
         dx[free] = dz
@@ -125,11 +129,11 @@ def solve_minimax_step(
 
     dx = qp(1.0)
     held = np.minimum(margins, np.maximum(lin.g, 0.0))
-    if dx is None and np.any(held < margins):
-        # Rows that start inside their margin must then only not get worse. Pushing them out to it
-        # can be ill-posed: with 12 points per interval a swing foot is 0.08 mm up at the first
-        # collocation point after lift-off (0.1 mm asked), which the curve cannot raise without
-        # changes that leave the KKT answer 2e-7 off its rows (and Clarabel failing).
+    if dx is None and missed and np.any(held < margins):
+        # An answer that missed its rows, with rows that start inside their margin: those must then
+        # only not get worse. Pushing them out to it can be ill-posed: with 12 points per interval
+        # a swing foot is 0.08 mm up at the first collocation point after lift-off (0.1 mm asked),
+        # which the curve cannot raise without changes that leave the KKT answer 2e-7 off its rows.
         h_in = lin.g - held
         dx = qp(1.0)
     if dx is not None:
