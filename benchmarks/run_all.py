@@ -1,4 +1,5 @@
-"""Regenerate benchmarks/RESULTS.md: Table 1, the scaling study, IPOPT and the strategies.
+"""Regenerate benchmarks/RESULTS.md: Table 1, the scaling study, IPOPT and the strategies, and the
+iteration cost against collocation points.
 
     python benchmarks/run_all.py
 
@@ -20,6 +21,7 @@ import common  # noqa: F401  (first, before numpy: pins BLAS to one thread)
 import time
 from datetime import UTC, datetime
 
+import collocation_scaling
 import scaling
 import solvers
 import table1
@@ -33,6 +35,8 @@ def main() -> None:
         ("Table 1: problem sizes and time per iteration", lambda: table1.run(rounds=5, iterations=200, paper_iterations=2)),
         ("Scaling with links and frames (the paper's Figure 8)", lambda: scaling.run(iterations=5, rounds=2, paper_max_variables=1100)),
         ("Edit loop, strategies and IPOPT", lambda: solvers.run(iterations=1000, large_iterations=100, repeats=3)),
+        (collocation_scaling.SECTION, lambda: collocation_scaling.run_growth(rounds=2)),
+        (collocation_scaling.COMPARISON_SECTION, lambda: collocation_scaling.run_comparison(rounds=2)),
     ):
         t0 = time.perf_counter()
         body = run()
