@@ -77,7 +77,8 @@ def solve_minimax_step(
     select = sp.csc_matrix((sign, (np.arange(len(candidates)), tau_columns)), shape=(len(candidates), len(free)))
 
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
-    b_eq, h_in = -lin.r, lin.g - inequality_margins(lin.g, A2z, lin.fixed)
+    margins = inequality_margins(lin.g, A2z, lin.fixed)
+    b_eq, h_in = -lin.r, lin.g - margins
     # Band rows as G dz <= h_band - theta * rate * peak:  sign * dtau <= peak - sign * tau.
     band = select
     h_band = peak - sign * tau[candidates]
@@ -108,6 +109,8 @@ def solve_minimax_step(
             return None
         return solution.x
 
+    missed = []  # answers found that missed the linearised rows (rejected below)
+
     def qp(theta: float) -> np.ndarray | None:
         u = solve(np.concatenate([h_in, h_band - theta * shrink]))
         if u is None:
@@ -115,14 +118,24 @@ def solve_minimax_step(
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
         if np.abs(A1z @ dz - b_eq).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
+            missed.append(theta)
             return None
         if (-A2z @ dz - h_in).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+            missed.append(theta)
             return None
         dx = np.zeros(n)
         dx[free] = dz
         return dx
 
     dx = qp(1.0)
+    held = np.minimum(margins, np.maximum(lin.g, 0.0))
+    if dx is None and missed and np.any(held < margins):
+        # An answer that missed its rows, with rows that start inside their margin: those must then
+        # only not get worse. Pushing them out to it can be ill-posed: with 12 points per interval
+        # a swing foot is 0.08 mm up at the first collocation point after lift-off (0.1 mm asked),
+        # which the curve cannot raise without changes that leave the KKT answer 2e-7 off its rows.
+        h_in = lin.g - held
+        dx = qp(1.0)
     if dx is not None:
         return EditStep(dx, 1.0, True, "full step")
     # (A QP failure below is returned as reachable without dx: the caller tries a smaller band.
