@@ -20,6 +20,7 @@ COMMAND_MODULES: list[str] = [
     "comorph.cli.export",
     "comorph.cli.simulate",
     "comorph.cli.verify",
+    "comorph.cli.sweep",
     "comorph.cli.view",
     "comorph.cli.import_urdf",
     "comorph.cli.examples",

@@ -86,10 +86,11 @@ def prepare_run_directory(directory: Path, overwrite: bool = False, command_line
 class RunLock:
     """A claim on a run directory: an exclusive flock on run.lock. The writing process holds it for
     the whole run, with its pid and host written into the file for the messages of anyone who finds
-    it taken; a reader repairing a killed run holds it while it repairs."""
+    it taken; a reader repairing a killed run holds it while it repairs. (A study's folder has its
+    own, `name` study.lock, held by the sweep writing it.)"""
 
-    def __init__(self, directory: Path):
-        self.path = Path(directory) / LOCK_FILE
+    def __init__(self, directory: Path, name: str = LOCK_FILE):
+        self.path = Path(directory) / name
         self.handle = None
 
     def acquire(self, wait: float = 2.0, identify: bool = True) -> bool:

@@ -186,7 +186,7 @@ def report_figures(inputs: ReportInputs, frame: int | None = None) -> list[tuple
     return figures
 
 
-_STYLE = """
+STYLE = """
 body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }
 table { border-collapse: collapse; margin: 1em 0; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; }
@@ -328,7 +328,7 @@ def report_html(inputs: ReportInputs, figures: list[ReportFigure], verification:
         f"<footer><p>Written by comorph {html.escape(__version__)}.</p></footer>",
     ]
     body = "\n".join(s for s in sections if s)
-    return f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(main["spec_name"])} report</title><style>{_STYLE}</style></head>\n<body>\n{body}\n</body></html>\n'
+    return f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(main["spec_name"])} report</title><style>{STYLE}</style></head>\n<body>\n{body}\n</body></html>\n'
 
 
 def write_report(run_dir: str | Path, compare: list[str | Path] = (), out: str | Path | None = None, frame: int | None = None) -> Path:
