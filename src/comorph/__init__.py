@@ -24,6 +24,11 @@ The run API does what the command line does, from a notebook:
 verification.json; comorph.verify has `verify_point`, `verify_run` and `VerifyOptions` (imported on
 demand: they load Pinocchio and MuJoCo).
 
+A design study (a base spec and what varies in it; comorph.study): every case a run directory,
+run on Dask, and the study table (a list of row dicts, one per case, as study.csv) returned:
+
+    rows = comorph.sweep("examples/manipulator_linear/study.yaml", workers=2)
+
 One edit step by hand (the paper's interactive mode):
 
     lin = comorph.Linearization.at(problem, x)
@@ -60,6 +65,7 @@ from comorph.solve import (
 )
 from comorph.solve.nlp import NLPOptions, NLPResult
 from comorph.spec import Spec, Transcription, load_spec, parse_spec, with_transcription
+from comorph.study import Study, load_study, sweep
 from comorph.version import __version__
 
 __all__ = [
@@ -83,6 +89,7 @@ __all__ = [
     "Run",
     "Spec",
     "SpecError",
+    "Study",
     "SpecWarning",
     "StepWeights",
     "StopReason",
@@ -94,11 +101,13 @@ __all__ = [
     "bundled_spec",
     "bundled_specs",
     "load_spec",
+    "load_study",
     "optimize",
     "parse_spec",
     "plan_from_spec",
     "problem_from_spec",
     "retract",
     "solve_edit_step",
+    "sweep",
     "with_transcription",
 ]

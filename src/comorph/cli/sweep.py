@@ -11,10 +11,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from comorph.cli.common import console, fail, show_warning
 from comorph.errors import ComorphError
-from comorph.study.report import STUDY_REPORT
 from comorph.study.study_file import load_study
 from comorph.study.sweep import sweep
-from comorph.study.table import STUDY_CSV, STUDY_JSON
+from comorph.study.table import STUDY_CSV, STUDY_JSON, STUDY_REPORT
 
 
 def counts_text(counts: dict) -> str:

@@ -9,10 +9,10 @@ import html
 from pathlib import Path
 
 from comorph.record.run_record import write_atomically
+from comorph.study.table import STUDY_REPORT
 from comorph.version import __version__
 from comorph.view.report import STYLE
 
-STUDY_REPORT = "study.html"
 WIDTH, HEIGHT, MARGIN = 640, 420, 64  # px of the front's plot
 
 

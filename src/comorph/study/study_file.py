@@ -297,7 +297,10 @@ def _short(value) -> str:
 
 def _study_error(error: ValidationError) -> SpecError:
     """The first pydantic error as a one-line error naming the study field."""
-    first = error.errors()[0]
+    errors = error.errors()
+    first = errors[0]
+    if "list[any]" in first["loc"] and isinstance(first.get("input"), dict):  # a range written wrong: say what is wrong with the range
+        first = next((e for e in errors if "ValueRange" in e["loc"]), first)
     loc = [str(p) for p in first["loc"] if p not in ("list[any]", "ValueRange")]  # the union's member names
     field = ".".join(loc) or "study"
     if first["type"] == "missing":

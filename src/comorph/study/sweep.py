@@ -26,7 +26,6 @@ from pathlib import Path
 from comorph.errors import ComorphError, SpecError, printable
 from comorph.record.run_directory import RunLock
 from comorph.study.case_run import CaseTask, run_case, write_case_record
-from comorph.study.report import write_study_report
 from comorph.study.study_file import Study, load_study
 from comorph.study.table import StudyTable
 
@@ -104,6 +103,8 @@ def sweep(study: Study | str | Path, workers: int | None = None, scheduler: str 
             with study_client(workers, scheduler) as client:
                 run_on(client, study, out, to_run, table, options, report)
         record = table.write()
+        from comorph.study.report import write_study_report  # here: it loads a run report's styles, and matplotlib with them
+
         write_study_report(out, record)
         report()
         return record["rows"]

@@ -21,11 +21,11 @@ from comorph.record.run_record import load_run, write_atomically
 from comorph.study.case_run import read_case_record
 from comorph.study.pareto import pareto_front
 from comorph.study.study_file import OBJECTIVES, Case, Study
-from comorph.verify.verification import load_verification
-from comorph.view.report import REPORT_FILE
 
 STUDY_JSON = "study.json"
 STUDY_CSV = "study.csv"
+STUDY_REPORT = "study.html"
+CASE_REPORT = "report.html"  # a run's own report (view/report.py's REPORT_FILE, not imported: it loads the verification and matplotlib)
 STATUSES = ("done", "failed", "running", "pending")
 ALWAYS = ("peak", "mass")  # objectives every run records; rms and work only when a run has them
 
@@ -56,11 +56,13 @@ def case_row(case: Case, directory: Path) -> dict:
         for name, value in recorded_objectives(result, point).items():
             row[f"{name}_{point}"] = value
     row.update(constraint_error=float(result["final"]["constraint_error"]), iterations=int(result["iterations"]), stop_reason=result.get("stop_reason"))
+    from comorph.verify.verification import load_verification  # here: the verification stage loads Pinocchio and MuJoCo
+
     verification = load_verification(directory)
     if verification is not None:
         row.update(replay_peak=verification["points"]["final"].get("replay_peak"), holds=bool(verification["holds"]))
-    if (directory / REPORT_FILE).is_file():
-        row["report"] = f"{case.name}/{REPORT_FILE}"
+    if (directory / CASE_REPORT).is_file():
+        row["report"] = f"{case.name}/{CASE_REPORT}"
     return row
 
 
