@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import uuid
+import warnings
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
@@ -61,8 +62,10 @@ def study_client(workers: int | None = None, scheduler: str | None = None):
     import dask
 
     # One case at a time per worker (no case waiting on a busy worker while another is idle), and
-    # no dashboard: a study does not need one, and its port may be taken.
-    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+    # no dashboard: a study does not need one. The scheduler's HTTP server (health checks) takes
+    # another port when 8787 is taken, which is nothing to warn a study's user about.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
             yield client
 
