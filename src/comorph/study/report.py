@@ -88,7 +88,7 @@ def study_report_html(record: dict) -> str:
         f"<h1>{html.escape(record['study'])}: design study</h1>",
         f"<p>{len(rows)} cases of {html.escape(Path(record['spec']).name)}, varying {html.escape(', '.join(record['varied']))}: {html.escape(summary)}.</p>",
         "<h2>Pareto front</h2>",
-        f"<p>{html.escape(plotted)}, every objective minimised, over the done cases; the {len(on_front)} cases on the front in red"
+        f"<p>{html.escape(plotted)}, every objective minimised, over the done cases; {len(on_front)} {'case' if len(on_front) == 1 else 'cases'} on the front, in red"
         f" ({html.escape(', '.join(on_front)) or 'none'}).{html.escape(extra)} Hover over a point for its case; click it for the case's report.</p>",
         front_svg(rows, objectives),
         "<h2>Cases</h2>",
