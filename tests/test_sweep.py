@@ -274,3 +274,11 @@ def test_local_workers_see_this_code_and_one_blas_thread():
     assert len(seen) == 2
     for omp, openblas, source in seen.values():
         assert omp == openblas == "1" and source == comorph.__file__
+
+
+def test_the_bundled_study_is_valid_and_is_not_taken_for_a_spec():
+    path = MANIPULATOR.parent / "study.yaml"
+    study = load_study(path)
+    assert len(study.cases) >= 8 and not any(case.error for case in study.cases)
+    assert [case.inputs["payloads.object.mass"] for case in study.cases] == [1, 2, 3, 4, 5, 6, 7, 8]
+    assert path not in comorph.bundled_specs() and MANIPULATOR in comorph.bundled_specs()

@@ -9,6 +9,7 @@ from pathlib import Path
 from comorph.errors import ComorphError
 
 DEFAULT_EXAMPLE = "manipulator_linear"
+STUDY_FILE = "study.yaml"  # an example's design study (comorph sweep): a YAML file that is not a spec
 
 
 def examples_directory() -> Path:
@@ -23,8 +24,9 @@ def bundled_spec(name: str = DEFAULT_EXAMPLE, task: str = "spec.yaml") -> Path:
 
 
 def bundled_specs() -> list[Path]:
-    """Every spec of every bundled example (each example is a folder of one YAML per task)."""
-    return sorted(examples_directory().glob("*/*.yaml"))
+    """Every spec of every bundled example (each example is a folder of one YAML per task, and
+    perhaps a study.yaml, which is not a spec)."""
+    return sorted(p for p in examples_directory().glob("*/*.yaml") if p.name != STUDY_FILE)
 
 
 def example_names() -> list[str]:
