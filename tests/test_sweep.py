@@ -93,6 +93,7 @@ BAD_STUDIES = [
     ({"vary": {"grid": {"task.duration": [1]}}, "run": {"mode": "param"}}, "run: mode param needs parameter and delta"),
     ({"vary": {"grid": {"task.duration": [1]}}, "run": {"mode": "param", "parameter": "link9_length", "delta": 0.001}}, "run.parameter: 'link9_length' is not a design parameter of the base spec"),
     ({"vary": {"grid": {"task.duration": [1]}}, "pareto": ["peak", "speed"]}, "pareto.1: input should be"),
+    ({"vary": {"grid": {"task.duration": [1]}}, "pareto": ["peak", "peak"]}, "pareto: ['peak', 'peak'] names an objective twice"),
     ({"vary": {"grid": {"task.duration": [1]}}, "spec": "missing.yaml"}, "spec: no such spec file 'missing.yaml'"),
     ({"vary": {"grid": {"task.duration": [1]}}, "colour": "red"}, "colour: is not a known field"),
 ]

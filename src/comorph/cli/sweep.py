@@ -52,7 +52,9 @@ def register(app: typer.Typer) -> None:
             if row["status"] == "failed":
                 console.print(f"[red]failed[/] {row['case']}: {row['error']}", highlight=False, soft_wrap=True)
         front = [row["case"] for row in rows if row["pareto"]]
-        console.print(f"Pareto front over {', '.join(study.file.pareto)}: {', '.join(front) or 'no case'}", highlight=False, soft_wrap=True)
+        missing = [name for name in study.file.pareto if any(row["status"] == "done" for row in rows) and all(row.get("replay_peak" if name == "replay_peak" else f"{name}_final") is None for row in rows)]
+        why = f" (no case recorded {', '.join(missing)})" if missing and not front else ""
+        console.print(f"Pareto front over {', '.join(study.file.pareto)}: {', '.join(front) or 'no case'}{why}", highlight=False, soft_wrap=True)
         console.print(f"study table: {folder / STUDY_CSV}, {folder / STUDY_JSON}; report: {folder / STUDY_REPORT}", highlight=False, soft_wrap=True)
         if any(row["status"] == "failed" for row in rows):
             raise typer.Exit(code=1)

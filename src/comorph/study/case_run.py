@@ -1,7 +1,8 @@
 """One case of a study, as a Dask worker runs it: a full run directory (comorph optimize's record,
 then verification.json and report.html when the study asks for them), and beside the run's files
 the case's own: `case.yaml`, the case's spec as the study made it, and `case.json`, what the study
-reads back (its hash, inputs, status `done` or `failed`, the one-line error, the wall time).
+reads back (its hash, inputs, status `done` or `failed`, the one-line error, the wall time, the
+warnings it gave).
 
 case.json is written last, atomically: a case without it (or with another hash) is not finished,
 whatever its run directory holds, and runs again from the start. A case whose worker was killed
@@ -27,6 +28,7 @@ from comorph.study.study_file import Case, RunOptions
 CASE_RECORD = "case.json"
 CASE_SPEC = "case.yaml"
 ERROR_LIMIT = 600  # characters of an unexpected error's message kept in the one-line error
+MAX_WARNINGS = 20  # different warnings of a case kept in its case.json
 
 
 @dataclass(frozen=True)
@@ -45,24 +47,25 @@ def run_case(task: CaseTask) -> dict:
     directory, case = Path(task.directory), task.case
     started = time.perf_counter()
     previous = clear_case(directory)
-    try:
-        if case.error:
-            raise ComorphError(case.error)
-        options = RunOptions.model_validate(task.options)
-        with warnings.catch_warnings():  # a case's spec warnings would go to the worker's log, unread
-            warnings.simplefilter("ignore")
+    with warnings.catch_warnings(record=True) as caught:  # kept in case.json: a worker's stderr is nobody's to read
+        warnings.simplefilter("always")
+        try:
+            if case.error:
+                raise ComorphError(case.error)
+            options = RunOptions.model_validate(task.options)
             run = Run.from_spec(parse_spec(case.spec_data, source=case.name, directory=task.spec_directory))
-        run.optimize(options.optimize_options(), directory=directory, overwrite=True)  # the case's own earlier run, never one still running
-        if options.verify:
-            run.verify()
-        if options.report:
-            run.report()
-        status, error = "done", ""
-    except ComorphError as refused:
-        status, error = "failed", str(refused)
-    except Exception as crash:  # a bug or a numerical failure deep in a library: still one line, the study goes on
-        status, error = "failed", printable(f"{type(crash).__name__}: {crash}", ERROR_LIMIT)
-    return write_case_record(directory, case, task.options, status, error, time.perf_counter() - started, previous)
+            run.optimize(options.optimize_options(), directory=directory, overwrite=True)  # the case's own earlier run, never one still running
+            if options.verify:
+                run.verify()
+            if options.report:
+                run.report()
+            status, error = "done", ""
+        except ComorphError as refused:
+            status, error = "failed", str(refused)
+        except Exception as crash:  # a bug or a numerical failure deep in a library: still one line, the study goes on
+            status, error = "failed", printable(f"{type(crash).__name__}: {crash}", ERROR_LIMIT)
+    said = list(dict.fromkeys(printable(" ".join(str(w.message).split()), 300) for w in caught))[:MAX_WARNINGS]
+    return write_case_record(directory, case, task.options, status, error, time.perf_counter() - started, previous, said)
 
 
 def clear_case(directory: Path) -> str:
@@ -82,7 +85,7 @@ def clear_case(directory: Path) -> str:
     return "none"
 
 
-def write_case_record(directory: Path, case: Case, options: dict, status: str, error: str, wall_time: float, previous: str = "none") -> dict:
+def write_case_record(directory: Path, case: Case, options: dict, status: str, error: str, wall_time: float, previous: str = "none", said: list[str] = ()) -> dict:
     """case.yaml and then case.json, the record the study reads (written last: the case's commit)."""
     directory.mkdir(parents=True, exist_ok=True)
     write_atomically(directory / CASE_SPEC, yaml_text(case.spec_data))
@@ -97,6 +100,7 @@ def write_case_record(directory: Path, case: Case, options: dict, status: str, e
         "wall_time": wall_time,
         "worker": process_identity(),
         "previous": previous,  # what the directory held when the case started: none, run or killed
+        "warnings": list(said),  # the different warnings the case gave (a spec's implausible value, a solver's note)
     }
     write_atomically(directory / CASE_RECORD, json.dumps(record, indent=1))
     return record

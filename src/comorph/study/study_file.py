@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from comorph.errors import ComorphError, SpecError, shown
 from comorph.record.run_directory import safe_run_name
@@ -125,6 +125,13 @@ class StudyFile(_Strict):
     vary: Vary
     run: RunOptions = RunOptions()
     pareto: list[Objective] = Field(["peak", "mass"], min_length=1)
+
+    @field_validator("pareto")
+    @classmethod
+    def _objectives_once(cls, pareto: list[str]) -> list[str]:
+        if len(set(pareto)) < len(pareto):
+            raise ValueError(f"{pareto} names an objective twice; name each once")
+        return pareto
 
 
 @dataclass(frozen=True)
