@@ -316,6 +316,8 @@ def _study_error(error: ValidationError) -> SpecError:
         return SpecError(field, "is not a known field", "remove it or check its spelling (a study has name, spec, vary, run, pareto)")
     if loc[:2] in (["vary", "grid"], ["vary", "zip"]) and len(loc) == 3:
         return SpecError(field, f"{shown(first.get('input'))} is neither a list of values nor a range", "give a list, e.g. [1, 2, 3], or {start: 1, stop: 3, num: 3}")
+    if first["type"] == "value_error":  # one of the study's own checks: its message says the fix
+        return SpecError(field, first["msg"].removeprefix("Value error, "))
     if loc[:1] == ["pareto"]:
-        return SpecError(field, f"{first['msg'].lower()}", f"choose among {list(OBJECTIVES)}")
-    return SpecError(field, first["msg"].lower().removeprefix("value error, "), "fix its value")
+        return SpecError(field, first["msg"].lower(), f"choose among {list(OBJECTIVES)}")
+    return SpecError(field, first["msg"].lower(), "fix its value")
