@@ -1,19 +1,22 @@
 """How much faster is a study on a 2-worker Dask cluster than the same cases run one after another?
 
 A 16-case study of the manipulator (payloads 1 to 8 kg, force-driven co-design, no verification
-or report, so the cases are the optimisation alone) is run three ways, each into a fresh folder:
+or report, so the cases are the optimisation alone) is run, each time into a fresh folder:
 
-1. serially in this process: `run_case` (the very function a worker runs) on every case in turn,
-   after one warm-up case that is not counted;
-2. `comorph.sweep(study, workers=2)`, end to end: the local cluster started and stopped in it;
-3. `comorph.sweep(study, scheduler=...)` on a cluster of 2 workers already started and warmed up.
+- serially in this process: `run_case` (the very function a worker runs) on every case in turn,
+  after one warm-up case that is not counted;
+- with `comorph.sweep(study, scheduler=...)` on a cluster of 2 workers already started, each of
+  which has run a warm-up case;
+- once with `comorph.sweep(study, workers=2)` end to end: the local cluster started and stopped in it.
 
-The ratio is serial wall time / sweep wall time. The scheduling overhead per case is the worker
-time not spent inside a case, per case: (2 x sweep wall time - the cases' own wall times) / 16; it
-holds the cluster's start (in 2), the scheduling, the table rewritten after each case and the idle
-tail at the end. The load average before and after is printed: the machine is shared.
+The first two alternate for `--rounds` rounds (serial first in odd rounds, the sweep first in even
+ones), so that a change in the machine's other load falls on both alike. The ratio is serial wall
+time / sweep wall time. The scheduling overhead per case is the worker time not spent inside a
+case, per case: (2 x sweep wall time - the cases' own wall times) / 16; it holds the scheduling,
+the table rewritten after each case, the idle tail at the end, and, end to end, the cluster's start.
+The load average is printed with every line: the machine is shared.
 
-    python benchmarks/sweep_scaling.py [--cases 16] [--iterations 60]
+    python benchmarks/sweep_scaling.py [--cases 16] [--iterations 40] [--rounds 2]
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ WORKERS = 2
 
 
 def write_study(folder: Path, cases: int, iterations: int) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
     study = {
         "name": "sweep_scaling",
         "spec": str(SPEC),
@@ -77,31 +81,44 @@ def swept(study_path: Path, out: Path, scheduler: str | None = None) -> tuple[fl
     return wall, sum(case_times(out))
 
 
+def load() -> str:
+    return ", ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=16)
-    parser.add_argument("--iterations", type=int, default=60)
+    parser.add_argument("--iterations", type=int, default=40)
+    parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
     print(machine_description())
-    load_before = os.getloadavg()
+    n, rows = args.cases, []
+
+    def row(label: str, wall: float, cases: float, serial_wall: float | None) -> list:
+        speed = "1.00x" if serial_wall is None else f"{serial_wall / wall:.2f}x"
+        overhead = "" if serial_wall is None else f"{(WORKERS * wall - cases) / n:.2f}"
+        return [label, f"{wall:.1f}", f"{cases:.1f}", speed, overhead, load()]
+
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         study = write_study(folder, args.cases, args.iterations)
-        serial_wall, serial_cases = serial(study, folder / "serial")
-        local_wall, local_cases = swept(study, folder / "local")
         with study_client(workers=WORKERS) as client:
-            client.run(lambda: __import__("comorph.run"))  # the workers warmed up: comorph imported
-            warm_wall, warm_cases = swept(study, folder / "warm", scheduler=client.scheduler.address)
-    load_after = os.getloadavg()
-    n = args.cases
-    rows = [
-        ["serial, one process", f"{serial_wall:.1f}", f"{serial_cases:.1f}", "1.00x", ""],
-        [f"sweep, {WORKERS} workers, cluster started in it", f"{local_wall:.1f}", f"{local_cases:.1f}", f"{serial_wall / local_wall:.2f}x", f"{(WORKERS * local_wall - local_cases) / n:.2f}"],
-        [f"sweep, {WORKERS} workers already running", f"{warm_wall:.1f}", f"{warm_cases:.1f}", f"{serial_wall / warm_wall:.2f}x", f"{(WORKERS * warm_wall - warm_cases) / n:.2f}"],
-    ]
+            address = client.scheduler.address
+            swept(write_study(folder / "warm-up", WORKERS, 2), folder / "warm-up" / "out", scheduler=address)  # a first case on each worker, as the serial run's warm-up case
+            for k in range(1, args.rounds + 1):
+                order = ("serial", "sweep") if k % 2 else ("sweep", "serial")
+                measured = {}
+                for how in order:
+                    measured[how] = serial(study, folder / f"serial-{k}") if how == "serial" else swept(study, folder / f"warm-{k}", scheduler=address)
+                    measured[f"{how} load"] = load()
+                rows.append([f"round {k}: serial, one process", f"{measured['serial'][0]:.1f}", f"{measured['serial'][1]:.1f}", "1.00x", "", measured["serial load"]])
+                wall, cases = measured["sweep"]
+                rows.append([f"round {k}: sweep, {WORKERS} workers running", f"{wall:.1f}", f"{cases:.1f}", f"{measured['serial'][0] / wall:.2f}x", f"{(WORKERS * wall - cases) / n:.2f}", measured["sweep load"]])
+        serial_wall = float(rows[-2][1])
+        local_wall, local_cases = swept(study, folder / "local")
+        rows.append(row(f"sweep, {WORKERS} workers, cluster started in it (against the last serial)", local_wall, local_cases, serial_wall))
     print(f"{n} cases of {args.iterations} iterations (manipulator, payloads 1-8 kg, no verification or report)")
-    print(markdown_table(["how", "wall time (s)", "cases' own time (s)", "speed-up", "overhead per case (s)"], rows))
-    print(f"load average (1, 5, 15 min) before: {', '.join(f'{v:.2f}' for v in load_before)}; after: {', '.join(f'{v:.2f}' for v in load_after)}")
+    print(markdown_table(["how", "wall time (s)", "cases' own time (s)", "speed-up", "overhead per case (s)", "load average after (1, 5, 15 min)"], rows))
 
 
 if __name__ == "__main__":
