@@ -133,9 +133,9 @@ def run_on(client, study: Study, out: Path, cases: list, table: StudyTable, opti
             finished = set()
         for future in finished:
             case = futures[future]
-            if future.status != "finished":  # the task itself failed: e.g. the case killed every worker it ran on
-                error = future.exception()
-                write_case_record(out / case.name, case, options, "failed", printable(f"the case's task failed on the cluster ({type(error).__name__}: {error})", 600), 0.0)
+            if future.status != "finished":  # the task itself failed (e.g. the case killed every worker it ran on) or was cancelled
+                why = f"{type(future.exception()).__name__}: {future.exception()}" if future.status == "error" else future.status
+                write_case_record(out / case.name, case, options, "failed", printable(f"the case's task failed on the cluster ({why}); the next sweep runs it again", 600), 0.0)
             table.refresh(case)
         table.set_running(running_cases(client, {future.key: futures[future].name for future in pending}))
         if finished:
