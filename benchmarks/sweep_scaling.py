@@ -14,7 +14,8 @@ ones), so that a change in the machine's other load falls on both alike. The rat
 time / sweep wall time. The scheduling overhead per case is the worker time not spent inside a
 case, per case: (2 x sweep wall time - the cases' own wall times) / 16; it holds the scheduling,
 the table rewritten after each case, the idle tail at the end, and, end to end, the cluster's start.
-The load average is printed with every line: the machine is shared.
+The load average is printed with every line, and the cases' CPU time beside their wall time: the
+machine is shared, and a case's wall time beyond its CPU time is what other processes took from it.
 
     python benchmarks/sweep_scaling.py [--cases 16] [--iterations 40] [--rounds 2]
 """
@@ -56,12 +57,14 @@ def write_study(folder: Path, cases: int, iterations: int) -> Path:
     return path
 
 
-def case_times(out: Path) -> list[float]:
-    return [json.loads(p.read_text())["wall_time"] for p in sorted(out.glob(f"case-*/{CASE_RECORD}"))]
+def case_times(out: Path) -> tuple[float, float]:
+    """The cases' own wall time and CPU time, summed."""
+    records = [json.loads(p.read_text()) for p in sorted(out.glob(f"case-*/{CASE_RECORD}"))]
+    return sum(r["wall_time"] for r in records), sum(r["cpu_time"] for r in records)
 
 
-def serial(study_path: Path, out: Path) -> tuple[float, float]:
-    """(wall time, the cases' own summed time) of every case run in turn in this process."""
+def serial(study_path: Path, out: Path) -> tuple[float, float, float]:
+    """(wall time, the cases' own summed wall time and CPU time) of every case run in turn in this process."""
     study = comorph.load_study(study_path)
     options = study.file.run.model_dump(mode="json")
     tasks = [CaseTask(str(out / case.name), case, str(study.spec_path.parent), options) for case in study.cases]
@@ -70,15 +73,15 @@ def serial(study_path: Path, out: Path) -> tuple[float, float]:
     records = [run_case(task) for task in tasks]
     wall = time.perf_counter() - start
     assert all(r["status"] == "done" for r in records), [r["error"] for r in records if r["error"]]
-    return wall, sum(r["wall_time"] for r in records)
+    return wall, sum(r["wall_time"] for r in records), sum(r["cpu_time"] for r in records)
 
 
-def swept(study_path: Path, out: Path, scheduler: str | None = None) -> tuple[float, float]:
+def swept(study_path: Path, out: Path, scheduler: str | None = None) -> tuple[float, float, float]:
     start = time.perf_counter()
     rows = comorph.sweep(study_path, workers=None if scheduler else WORKERS, scheduler=scheduler, out=out)
     wall = time.perf_counter() - start
     assert all(r["status"] == "done" for r in rows), [r["error"] for r in rows if r["error"]]
-    return wall, sum(case_times(out))
+    return (wall, *case_times(out))
 
 
 def load() -> str:
@@ -94,10 +97,11 @@ def main() -> None:
     print(machine_description())
     n, rows = args.cases, []
 
-    def row(label: str, wall: float, cases: float, serial_wall: float | None) -> list:
+    def row(label: str, measured: tuple[float, float, float], serial_wall: float | None, after: str) -> list:
+        wall, cases, cpu = measured
         speed = "1.00x" if serial_wall is None else f"{serial_wall / wall:.2f}x"
         overhead = "" if serial_wall is None else f"{(WORKERS * wall - cases) / n:.2f}"
-        return [label, f"{wall:.1f}", f"{cases:.1f}", speed, overhead, load()]
+        return [label, f"{wall:.1f}", f"{cases:.1f}", f"{cpu:.1f}", speed, overhead, after]
 
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
@@ -111,14 +115,12 @@ def main() -> None:
                 for how in order:
                     measured[how] = serial(study, folder / f"serial-{k}") if how == "serial" else swept(study, folder / f"warm-{k}", scheduler=address)
                     measured[f"{how} load"] = load()
-                rows.append([f"round {k}: serial, one process", f"{measured['serial'][0]:.1f}", f"{measured['serial'][1]:.1f}", "1.00x", "", measured["serial load"]])
-                wall, cases = measured["sweep"]
-                rows.append([f"round {k}: sweep, {WORKERS} workers running", f"{wall:.1f}", f"{cases:.1f}", f"{measured['serial'][0] / wall:.2f}x", f"{(WORKERS * wall - cases) / n:.2f}", measured["sweep load"]])
-        serial_wall = float(rows[-2][1])
-        local_wall, local_cases = swept(study, folder / "local")
-        rows.append(row(f"sweep, {WORKERS} workers, cluster started in it (against the last serial)", local_wall, local_cases, serial_wall))
+                serial_wall = measured["serial"][0]
+                rows.append(row(f"round {k}: serial, one process", measured["serial"], None, measured["serial load"]))
+                rows.append(row(f"round {k}: sweep, {WORKERS} workers running", measured["sweep"], serial_wall, measured["sweep load"]))
+        rows.append(row(f"sweep, {WORKERS} workers, cluster started in it (against the last serial)", swept(study, folder / "local"), serial_wall, load()))
     print(f"{n} cases of {args.iterations} iterations (manipulator, payloads 1-8 kg, no verification or report)")
-    print(markdown_table(["how", "wall time (s)", "cases' own time (s)", "speed-up", "overhead per case (s)", "load average after (1, 5, 15 min)"], rows))
+    print(markdown_table(["how", "wall time (s)", "cases' own wall time (s)", "cases' CPU time (s)", "speed-up", "overhead per case (s)", "load average after (1, 5, 15 min)"], rows))
 
 
 if __name__ == "__main__":

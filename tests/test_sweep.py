@@ -267,6 +267,29 @@ def test_a_killed_worker_s_case_runs_again_and_the_study_completes(tmp_path, clu
 
 
 @pytest.mark.slow
+def test_a_study_killed_with_its_workers_loses_no_finished_case(tmp_path):
+    """`comorph sweep` and its whole local cluster killed at once (SIGKILL to its process group) once
+    two cases are done; the rerun keeps those two as they are and runs the others."""
+    study = write_study(tmp_path, {"grid": {"payloads.object.mass": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]}}, run={"iterations": 30, "verify": False, "report": False})
+    out = tmp_path / "out"
+    sweep = subprocess.Popen([sys.executable, "-m", "comorph", "sweep", str(study), "--workers", "2", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while len(list(out.glob(f"case-*/{CASE_RECORD}"))) < 2 and time.monotonic() < deadline and sweep.poll() is None:
+            time.sleep(0.05)
+    finally:
+        os.killpg(sweep.pid, signal.SIGKILL)
+        sweep.wait()
+    finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob(f"case-*/{CASE_RECORD}")}
+    assert 2 <= len(finished) < 6, finished
+    table = json.loads((out / "study.json").read_text())  # whole, as last written before the kill
+    assert {r["case"] for r in table["rows"] if r["status"] == "done"} <= set(finished)
+    rows = comorph.sweep(study, workers=2, out=out)
+    assert [r["status"] for r in rows] == ["done"] * 6
+    assert {name: (out / name / CASE_RECORD).stat().st_mtime_ns for name in finished} == finished  # not run again
+
+
+@pytest.mark.slow
 def test_local_workers_see_this_code_and_one_blas_thread():
     from comorph.study.sweep import study_client
 

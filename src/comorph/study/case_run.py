@@ -45,7 +45,7 @@ def run_case(task: CaseTask) -> dict:
     """Run one case into its directory and return its case.json. Any error of the case is caught
     and recorded as the case's one-line error: a failing case never stops the study."""
     directory, case = Path(task.directory), task.case
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.thread_time()
     previous = clear_case(directory)
     with warnings.catch_warnings(record=True) as caught:  # kept in case.json: a worker's stderr is nobody's to read
         warnings.simplefilter("always")
@@ -65,7 +65,7 @@ def run_case(task: CaseTask) -> dict:
         except Exception as crash:  # a bug or a numerical failure deep in a library: still one line, the study goes on
             status, error = "failed", printable(f"{type(crash).__name__}: {crash}", ERROR_LIMIT)
     said = list(dict.fromkeys(printable(" ".join(str(w.message).split()), 300) for w in caught))[:MAX_WARNINGS]
-    return write_case_record(directory, case, task.options, status, error, time.perf_counter() - started, previous, said)
+    return write_case_record(directory, case, task.options, status, error, time.perf_counter() - started, previous, said, time.thread_time() - cpu_started)
 
 
 def clear_case(directory: Path) -> str:
@@ -85,7 +85,7 @@ def clear_case(directory: Path) -> str:
     return "none"
 
 
-def write_case_record(directory: Path, case: Case, options: dict, status: str, error: str, wall_time: float, previous: str = "none", said: list[str] = ()) -> dict:
+def write_case_record(directory: Path, case: Case, options: dict, status: str, error: str, wall_time: float, previous: str = "none", said: list[str] = (), cpu_time: float | None = None) -> dict:
     """case.yaml and then case.json, the record the study reads (written last: the case's commit)."""
     directory.mkdir(parents=True, exist_ok=True)
     write_atomically(directory / CASE_SPEC, yaml_text(case.spec_data))
@@ -98,6 +98,7 @@ def write_case_record(directory: Path, case: Case, options: dict, status: str, e
         "status": status,
         "error": error,
         "wall_time": wall_time,
+        "cpu_time": cpu_time,  # s of CPU the case's thread used: its wall time less what other processes took from it
         "worker": process_identity(),
         "previous": previous,  # what the directory held when the case started: none, run or killed
         "warnings": list(said),  # the different warnings the case gave (a spec's implausible value, a solver's note)
