@@ -117,14 +117,14 @@ def test_bad_study_files_give_one_line_errors_through_the_cli(tmp_path, monkeypa
         "a bad path": (["sweep", str(write_study(tmp_path, {"grid": {"payloads.0.weight": [1]}}, file="bad_path.yaml"))], "vary.grid.payloads.0.weight"),
         "not a mapping": (["sweep", str(tmp_path / "list.yaml")], "is not a mapping of fields"),
         "zero workers": (["sweep", str(write_study(tmp_path, {"grid": {"payloads.0.mass": [1]}})), "--workers", "0", "--out", str(tmp_path / "out")], "--workers: must be at least 1"),
+        "workers and a scheduler": (["sweep", str(write_study(tmp_path, {"grid": {"payloads.0.mass": [1]}})), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers: is for the local cluster"),
     }
     (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
     for label, (args, message) in cases.items():
         result = CliRunner().invoke(app, args)
         assert result.exit_code == 2, (label, result.output)
         lines = result.output.strip().splitlines()
-        assert len(lines) == 1 or (label == "zero workers" and lines[-1].startswith("error:")), (label, result.output)
-        assert lines[-1].startswith("error:") and message in lines[-1] and "Traceback" not in result.output, (label, result.output)
+        assert len(lines) == 1 and lines[-1].startswith("error:") and message in lines[-1] and "Traceback" not in result.output, (label, result.output)
 
 
 def test_cases_the_spec_refuses_are_recorded_failed_without_running(tmp_path):

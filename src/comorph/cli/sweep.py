@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from comorph.cli.common import console, fail, show_warning
 from comorph.errors import ComorphError
 from comorph.study.study_file import load_study
-from comorph.study.sweep import sweep
+from comorph.study.sweep import check_cluster_choice, sweep
 from comorph.study.table import STUDY_CSV, STUDY_JSON, STUDY_REPORT
 
 
@@ -33,9 +33,10 @@ def register(app: typer.Typer) -> None:
         """Run a design study: one run per case on Dask, the study table and its Pareto front."""
         warnings.showwarning = show_warning
         try:
+            check_cluster_choice(workers, scheduler)
             study = load_study(study_path, iterations=iterations)
             folder = out or study.default_out
-            console.print(f"[bold]{study.name}[/]: {len(study.cases)} cases of {study.spec_path.name}, varying {', '.join(study.paths)}; into {folder}", highlight=False, soft_wrap=True)
+            console.print(f"[bold]{study.name}[/]: {len(study.cases)} case{'s' if len(study.cases) != 1 else ''} of {study.spec_path.name}, varying {', '.join(study.paths)}; into {folder}", highlight=False, soft_wrap=True)
             columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
             with Progress(*columns, console=console, transient=False) as progress:
                 bar = progress.add_task("starting", total=len(study.cases))

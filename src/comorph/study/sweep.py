@@ -41,14 +41,20 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
+def check_cluster_choice(workers: int | None, scheduler: str | None) -> None:
+    if scheduler is not None and workers is not None:
+        raise SpecError("--workers", "is for the local cluster; the scheduler's cluster has its own workers", "drop --workers or --scheduler")
+    if workers is not None and workers < 1:
+        raise SpecError("--workers", f"must be at least 1 (got {workers})", "give e.g. --workers 2")
+
+
 @contextmanager
 def study_client(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: of an existing scheduler, or of a LocalCluster of `workers` processes."""
     from distributed import Client, LocalCluster  # imported here: a study's planning and table need no Dask
 
+    check_cluster_choice(workers, scheduler)
     if scheduler is not None:
-        if workers is not None:
-            raise SpecError("--workers", "is for the local cluster; the scheduler's cluster has its own workers", "drop --workers or --scheduler")
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as error:
@@ -57,8 +63,6 @@ def study_client(workers: int | None = None, scheduler: str | None = None):
             yield client
         return
     workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise SpecError("--workers", f"must be at least 1 (got {workers})", "give e.g. --workers 2")
     import dask
 
     # One case at a time per worker (no case waiting on a busy worker while another is idle), and
@@ -76,6 +80,7 @@ def sweep(study: Study | str | Path, workers: int | None = None, scheduler: str 
     loaded Study); `out` the study's folder (default runs/<study name>); `iterations` replaces the
     study's own. `on_progress(counts)` follows every change: {"done", "failed", "running",
     "pending", "total", "skipped"}. Writes study.json, study.csv and study.html into `out`."""
+    check_cluster_choice(workers, scheduler)  # before anything is written
     study = study if isinstance(study, Study) else load_study(study, iterations=iterations)
     out = Path(out) if out is not None else study.default_out
     if out.exists() and not out.is_dir():
