@@ -137,6 +137,17 @@ def test_cases_the_spec_refuses_are_recorded_failed_without_running(tmp_path):
     assert json.loads((tmp_path / "out" / rows[0]["case"] / CASE_RECORD).read_text())["status"] == "failed"
 
 
+def test_objectives_are_read_from_result_json_when_recorded_and_else_peak_and_mass():
+    from comorph.study.table import recorded_objectives
+
+    point = {"peak_actuator_force": 240.6, "total_mass": 6.59}
+    plain = {"initial": point, "final": point}
+    assert recorded_objectives(plain, "final") == {"peak": 240.6, "mass": 6.59}
+    with_objectives = {**plain, "objectives": {"final": {"peak": 240.6, "rms": 101.2, "work": 35.5, "mass": 6.59}}}
+    assert recorded_objectives(with_objectives, "final") == {"peak": 240.6, "rms": 101.2, "work": 35.5, "mass": 6.59}
+    assert recorded_objectives(with_objectives, "initial") == {"peak": 240.6, "mass": 6.59}  # the initial point's not recorded: the fallback
+
+
 # ---- the Pareto front ----------------------------------------------------------------------------
 
 
