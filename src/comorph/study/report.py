@@ -37,8 +37,10 @@ def front_svg(rows: list[dict], objectives: list[str]) -> str:
     def scale(value: float, low: float, high: float, start: float, end: float) -> float:
         return (start + end) / 2 if high == low else start + (value - low) / (high - low) * (end - start)
 
+    pad = 12  # px between the axes and the outermost points
+
     def at(x: float, y: float) -> tuple[float, float]:
-        return scale(x, min(xs), max(xs), MARGIN, WIDTH - MARGIN / 2), scale(y, min(ys), max(ys), HEIGHT - MARGIN, MARGIN / 2)
+        return scale(x, min(xs), max(xs), MARGIN + pad, WIDTH - MARGIN / 2 - pad), scale(y, min(ys), max(ys), HEIGHT - MARGIN - pad, MARGIN / 2 + pad)
 
     marks = []
     front = sorted((p for p in points if p[0]["pareto"]), key=lambda p: (p[1], p[2]))
@@ -57,8 +59,8 @@ def front_svg(rows: list[dict], objectives: list[str]) -> str:
         f'<text x="16" y="{HEIGHT / 2}" text-anchor="middle" transform="rotate(-90 16 {HEIGHT / 2})">{html.escape(_label(y_name))}</text>',
     ]
     if x_name != "case":
-        axes += [f'<text x="{MARGIN}" y="{HEIGHT - MARGIN + 16}" text-anchor="middle" font-size="11">{min(xs):.4g}</text>', f'<text x="{WIDTH - MARGIN / 2}" y="{HEIGHT - MARGIN + 16}" text-anchor="middle" font-size="11">{max(xs):.4g}</text>']
-    axes += [f'<text x="{MARGIN - 6}" y="{HEIGHT - MARGIN}" text-anchor="end" font-size="11">{min(ys):.4g}</text>', f'<text x="{MARGIN - 6}" y="{MARGIN / 2 + 4}" text-anchor="end" font-size="11">{max(ys):.4g}</text>']
+        axes += [f'<text x="{at(min(xs), 0)[0]:.1f}" y="{HEIGHT - MARGIN + 16}" text-anchor="middle" font-size="11">{min(xs):.4g}</text>', f'<text x="{at(max(xs), 0)[0]:.1f}" y="{HEIGHT - MARGIN + 16}" text-anchor="middle" font-size="11">{max(xs):.4g}</text>']
+    axes += [f'<text x="{MARGIN - 6}" y="{at(0, min(ys))[1] + 4:.1f}" text-anchor="end" font-size="11">{min(ys):.4g}</text>', f'<text x="{MARGIN - 6}" y="{at(0, max(ys))[1] + 4:.1f}" text-anchor="end" font-size="11">{max(ys):.4g}</text>']
     return f'<svg id="front" xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{HEIGHT}" font-family="sans-serif" font-size="13">{"".join(axes + marks)}</svg>'
 
 
@@ -93,7 +95,7 @@ def study_report_html(record: dict) -> str:
         front_svg(rows, objectives),
         "<h2>Cases</h2>",
         "<p>One row per case (study.csv holds the same, study.json with every value exact). Forces in N (servo torques in N m), masses in kg, wall times in s.</p>",
-        f'<table id="cases"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>',
+        f'<div style="overflow-x: auto"><table id="cases"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>',
         f"<footer><p>Written by comorph {html.escape(__version__)}.</p></footer>",
     ]
     style = STYLE + "tr.front th { color: #c0392b; font-weight: bold; }\ntr.failed td { color: #888; }\n"
