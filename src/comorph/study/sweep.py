@@ -67,10 +67,12 @@ def study_client(workers: int | None = None, scheduler: str | None = None):
 
     # One case at a time per worker (no case waiting on a busy worker while another is idle), and
     # no dashboard: a study does not need one. The scheduler's HTTP server (health checks) takes
-    # another port when 8787 is taken, which is nothing to warn a study's user about.
+    # another port when 8787 is taken, which is nothing to warn a study's user about; and the
+    # cluster's own logs are silenced below CRITICAL: closing it can log a comm's traceback at
+    # ERROR, and everything a case says is in its case.json.
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
             yield client
 
 
