@@ -55,15 +55,17 @@ def solve_minimax_step(
     weights: StepWeights = StepWeights(),
     solver: QPSolver = QPSolver.ACTIVE_SET,
     active_rows: set | None = None,
+    held: tuple[int, ...] = (),
 ) -> EditStep:
     """The smallest step (in S) that brings every actuator force within (1 - rate) of the peak.
+    `held`: design parameters (indices) kept where they are, besides all of them with `pin_design`.
 
     `active_rows` carries the active constraints from one iteration to the next (inequality rows
     by their index, band rows by the force they bound): the active-set QP starts from them, which
     near the optimum saves most of its passes, and the set is updated with this step's."""
     layout = problem.layout
     n = layout.size
-    free = layout.motion_index if pin_design else np.arange(n)
+    free = layout.motion_index if pin_design else np.setdiff1d(np.arange(n), layout.design_index[list(held)])
     peak = problem.peak_actuator_force(x)
     tau = x[layout.tau_index.ravel()]
     # Band rows only for forces near the peak, on their own side (+ or -): a force further below
@@ -93,7 +95,7 @@ def solve_minimax_step(
     def solve(h: np.ndarray) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
         if solver is QPSolver.ACTIVE_SET:
-            key = ("minimax", pin_design, candidates.tobytes(), sign.tobytes(), weights)  # G depends on these only
+            key = ("minimax", pin_design, held, candidates.tobytes(), sign.tobytes(), weights)  # G depends on these only
             least_norm = lin.least_norm_qp(key, A_eq, G_in)
             u = least_norm.solve(b_eq, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
             if u is not None:
@@ -151,9 +153,10 @@ class MinimaxRequest:
     description: str
     descent: bool = True  # accepted only if the peak falls
     active_rows: set | None = None  # the strategy's active constraints, kept between iterations
+    held: tuple[int, ...] = ()  # design parameters (indices) kept where they are
 
     def solve(self, problem: CoDesignProblem, lin: Linearization, x: np.ndarray, scale: float, weights: StepWeights, solver: QPSolver) -> EditStep:
-        return solve_minimax_step(problem, lin, x, self.rate * scale, self.pin_design, weights, solver, self.active_rows)
+        return solve_minimax_step(problem, lin, x, self.rate * scale, self.pin_design, weights, solver, self.active_rows, self.held)
 
 
 @dataclass(frozen=True)

@@ -69,64 +69,87 @@ def optimize(
     history: list[IterationRecord] = []
     for iteration in range(1, options.iterations + 1):
         request = strategy.request(problem, x)
-        t0 = time.perf_counter()
-        lin = Linearization.at(problem, x)
-        timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
-        scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
-        message = ""
-        peak = problem.peak(x)
-        unit = problem.robot.actuators[peak.actuator].unit
-        while scale >= options.min_fraction:
-            t0 = time.perf_counter()
-            try:
-                step = request.solve(problem, lin, x, scale, options.weights, options.solver)
-            except NUMERICAL_FAILURES as error:
-                step = EditStep(None, 0.0, True, f"the QP failed ({_describe(error)})")
-            timings["qp"] += time.perf_counter() - t0
-            if not step.reachable:
-                failure, message = StopReason.UNREACHABLE, f"{step.message}; the tightest limit now: {problem.tightest_inequality(x)}"
-                break
-            if step.dx is None:  # the QP solver failed on a reachable request: try half of it
-                failure, message = StopReason.SOLVER_FAILED, f"{step.message}, down to {scale:.1%} of it"
-                scale /= 2.0
-                continue
-            t0 = time.perf_counter()
-            candidate, error, violation, failed = _retracted(problem, x + step.dx)
-            timings["retraction"] += time.perf_counter() - t0
-            if failed:
-                failure, message = StopReason.ERROR_THRESHOLD, f"the retraction failed ({failed}) at {scale:.3g} of the request"
-                scale /= 2.0
-                continue
-            valid = error <= options.error_threshold and violation <= options.inequality_tolerance
-            new_peak = problem.peak_actuator_force(candidate)
-            if valid and (not request.descent or new_peak < peak.force):
-                accepted = (candidate, scale * step.fraction, step.message)
-                break
-            if valid:  # a descent request whose peak did not fall: the steps shrink below use
-                failure = StopReason.STALLED
-                before, after = effort_text(peak.force, unit), effort_text(new_peak, unit)
-                outcome = f"did not lower the {before} peak" if after == before else f"left the peak at {after} (it was {before})"
-                message = f"even {scale:.1%} of it (the smallest step tried) {outcome}"
-            else:
-                failure = StopReason.ERROR_THRESHOLD
-                broken = f"a limit is exceeded by {violation:.2g}" if violation > options.inequality_tolerance else f"the dynamics and the task are off by E = {error:.2g} (at most {options.error_threshold:g} is allowed)"
-                message = f"after even {scale:.1%} of it the motion could not be pulled back onto the constraints: {broken}; the tightest limit: {problem.tightest_inequality(candidate)}"
-            scale /= 2.0
-        if accepted is None:
-            return OptimizeResult(x0, x, history, failure, stop_message(request.description, message))
-        x, fraction, step_message = accepted
-        if scale < 1.0:
-            step_message = f"retraction failed for larger steps (their motion could not be made valid again); took {fraction:.1%} of the requested change"
-        limit = problem.tightest_inequality(x) if fraction < 1.0 else ""
-        if limit:
-            step_message += f"; limited by {limit}"
-        record = point_record(problem, x, iteration, request.description, fraction, step_message, timings)
+        outcome = take_step(problem, x, request, options)
+        if outcome.x is None:
+            return OptimizeResult(x0, x, history, outcome.failure, stop_message(request.description, outcome.message))
+        x = outcome.x
+        record = point_record(problem, x, iteration, request.description, outcome.fraction, outcome.message, outcome.timings)
         history.append(record)
         if on_iteration is not None:
             on_iteration(record, x)
-        if fraction < options.min_fraction:
-            return OptimizeResult(x0, x, history, StopReason.STALLED, stop_message(request.description, f"only {fraction:.1%} of it was possible, limited by {limit}"))
+        if outcome.fraction < options.min_fraction:
+            return OptimizeResult(x0, x, history, StopReason.STALLED, stop_message(request.description, f"only {outcome.fraction:.1%} of it was possible, limited by {outcome.limit}"))
     return OptimizeResult(x0, x, history, StopReason.ITERATION_LIMIT, "")
+
+
+@dataclasses.dataclass
+class StepOutcome:
+    """One iteration of Algorithm 1 from a point: the accepted point, or why there is none."""
+
+    x: np.ndarray | None  # retracted and re-checked (E and inequalities); None when no step was accepted
+    fraction: float  # share of the request made
+    message: str  # the accepted step's message, or why no step was accepted
+    failure: StopReason | None  # None when a step was accepted
+    limit: str  # the tightest inequality after a partial step ('' after a full one)
+    timings: dict
+
+
+def take_step(problem: CoDesignProblem, x: np.ndarray, request, options: OptimizeOptions = OptimizeOptions()) -> StepOutcome:
+    """One iteration of Algorithm 1 for `request` at x: the step, retracted, re-checked against
+    the error threshold and the inequality tolerance, and halved until a step passes (a descent
+    request must also lower the peak). A rejected step never replaces x."""
+    t0 = time.perf_counter()
+    lin = Linearization.at(problem, x)
+    timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
+    scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
+    message = ""
+    peak = problem.peak(x)
+    unit = problem.robot.actuators[peak.actuator].unit
+    while scale >= options.min_fraction:
+        t0 = time.perf_counter()
+        try:
+            step = request.solve(problem, lin, x, scale, options.weights, options.solver)
+        except NUMERICAL_FAILURES as error:
+            step = EditStep(None, 0.0, True, f"the QP failed ({_describe(error)})")
+        timings["qp"] += time.perf_counter() - t0
+        if not step.reachable:
+            failure, message = StopReason.UNREACHABLE, f"{step.message}; the tightest limit now: {problem.tightest_inequality(x)}"
+            break
+        if step.dx is None:  # the QP solver failed on a reachable request: try half of it
+            failure, message = StopReason.SOLVER_FAILED, f"{step.message}, down to {scale:.1%} of it"
+            scale /= 2.0
+            continue
+        t0 = time.perf_counter()
+        candidate, error, violation, failed = _retracted(problem, x + step.dx)
+        timings["retraction"] += time.perf_counter() - t0
+        if failed:
+            failure, message = StopReason.ERROR_THRESHOLD, f"the retraction failed ({failed}) at {scale:.3g} of the request"
+            scale /= 2.0
+            continue
+        valid = error <= options.error_threshold and violation <= options.inequality_tolerance
+        new_peak = problem.peak_actuator_force(candidate)
+        if valid and (not request.descent or new_peak < peak.force):
+            accepted = (candidate, scale * step.fraction, step.message)
+            break
+        if valid:  # a descent request whose peak did not fall: the steps shrink below use
+            failure = StopReason.STALLED
+            before, after = effort_text(peak.force, unit), effort_text(new_peak, unit)
+            outcome = f"did not lower the {before} peak" if after == before else f"left the peak at {after} (it was {before})"
+            message = f"even {scale:.1%} of it (the smallest step tried) {outcome}"
+        else:
+            failure = StopReason.ERROR_THRESHOLD
+            broken = f"a limit is exceeded by {violation:.2g}" if violation > options.inequality_tolerance else f"the dynamics and the task are off by E = {error:.2g} (at most {options.error_threshold:g} is allowed)"
+            message = f"after even {scale:.1%} of it the motion could not be pulled back onto the constraints: {broken}; the tightest limit: {problem.tightest_inequality(candidate)}"
+        scale /= 2.0
+    if accepted is None:
+        return StepOutcome(None, 0.0, message, failure, "", timings)
+    candidate, fraction, step_message = accepted
+    if scale < 1.0:
+        step_message = f"retraction failed for larger steps (their motion could not be made valid again); took {fraction:.1%} of the requested change"
+    limit = problem.tightest_inequality(candidate) if fraction < 1.0 else ""
+    if limit:
+        step_message += f"; limited by {limit}"
+    return StepOutcome(candidate, fraction, step_message, None, limit, timings)
 
 
 def _retracted(problem: CoDesignProblem, x: np.ndarray) -> tuple[np.ndarray, float, float, str]:

@@ -31,6 +31,7 @@ class StopReason(str, Enum):
     UNREACHABLE = "the robot's limits allow no further change"
     STALLED = "the steps became too small to go on"  # a descent that no longer lowers the peak, or a change the limits all but block
     SOLVER_FAILED = "the step could not be computed (a numerical failure of the QP solvers, not a limit of the robot)"
+    EDITED = "saved from the interactive editor (comorph edit)"
 
 
 def effort_number(value: float, unit: str) -> str:

@@ -80,7 +80,7 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
         # Chord steps: the factorisation is kept while the residual falls fast (it costs a second
         # or more on a legged curve, whose banded rows couple hundreds of neighbours).
         if solve is None or size > CHORD_RATIO * previous:
-            solve = _least_norm_solver(problem.equalities.calc_diff(x)[1][:, free].tocsc(), w[free])
+            solve = least_norm_solver(problem.equalities.calc_diff(x)[1][:, free].tocsc(), w[free])
         previous = size
         x[free] += solve(r)
     return x
@@ -89,7 +89,7 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
 CHORD_RATIO = 0.01  # refresh the Jacobian unless the squared residual fell at least this much
 
 
-def _least_norm_solver(A: sp.csc_matrix, weights: np.ndarray):
+def least_norm_solver(A: sp.csc_matrix, weights: np.ndarray):
     """step(r): the least weighted-norm dx with A dx = -r, from the KKT system
     [W A'; A -d I] [dx; l] = [0; -r] factorised once (sparser than the normal matrix A W^-1 A').
     The tiny d: a cyclic plan repeats rows (its last frame's targets), which a consistent r keeps harmless."""
