@@ -16,7 +16,7 @@ README = Path(__file__).parents[1] / "README.md"
 # The stages in pipeline order; a module may import its own stage and any stage before it.
 # Top-level modules (spec, errors, version, examples, pipeline, run) take the place of the stage
 # they serve.
-STAGES = ["version", "errors", "spec", "examples", "model", "plan", "problem", "pipeline", "solve", "baselines", "record", "export", "replay", "verify", "view", "run", "cli"]
+STAGES = ["version", "errors", "spec", "examples", "model", "plan", "problem", "pipeline", "solve", "baselines", "record", "export", "replay", "verify", "view", "run", "editor", "cli"]
 
 
 def module_name(path: Path) -> str:

@@ -30,7 +30,12 @@ One edit step by hand (the paper's interactive mode):
     step = comorph.solve_edit_step(problem, lin, comorph.EditRequest(pinned, delta))
     x_next = comorph.retract(problem, x + step.dx)
 
-This module only re-exports; see comorph.pipeline and comorph.run.
+The design editor in the browser (the paper's interactive mode; `comorph edit` on the command line):
+
+    editor = comorph.edit("examples/manipulator_linear/spec.yaml")  # prints its URL
+    editor.session.design(); editor.stop()
+
+This module only re-exports; see comorph.pipeline, comorph.run and comorph.editor.
 """
 
 from comorph.errors import ComorphError, SpecError, SpecWarning, TaskError
@@ -62,6 +67,15 @@ from comorph.solve.nlp import NLPOptions, NLPResult
 from comorph.spec import Spec, Transcription, load_spec, parse_spec, with_transcription
 from comorph.version import __version__
 
+
+def edit(source, port: int = 8080, open_browser: bool = False, **options):
+    """Serve the design editor on a spec (path or Spec), a run directory or a Run on 127.0.0.1, print
+    its URL and return it without blocking (`.url`, `.session`, `.stop()`); see comorph.editor.edit."""
+    from comorph.editor import edit as serve_editor  # viser loads only here
+
+    return serve_editor(source, port=port, open_browser=open_browser, **options)
+
+
 __all__ = [
     "CoDesignProblem",
     "ComorphError",
@@ -91,6 +105,7 @@ __all__ = [
     "VariableLayout",
     "__version__",
     "build_robot",
+    "edit",
     "bundled_spec",
     "bundled_specs",
     "load_spec",

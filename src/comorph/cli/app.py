@@ -21,6 +21,7 @@ COMMAND_MODULES: list[str] = [
     "comorph.cli.simulate",
     "comorph.cli.verify",
     "comorph.cli.view",
+    "comorph.cli.edit",
     "comorph.cli.import_urdf",
     "comorph.cli.examples",
     "comorph.cli.new",

@@ -345,8 +345,9 @@ def side_direction(robot: Robot, swept: np.ndarray, first_pose: Primitives) -> n
     return horizontal[int(np.argmax(spans))]
 
 
-def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: str | None = None) -> Scene:
-    """The scene of several points of one problem (label -> x), side by side in label order."""
+def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: str | None = None, side_by_side: bool = True) -> Scene:
+    """The scene of several points of one problem (label -> x), side by side in label order, or
+    one over the other (`side_by_side=False`: the editor's ghost under the current design)."""
     robot = problem.robot
     max_force = max((float(np.linalg.norm(problem.layout.contact_forces(x), axis=-1).max(initial=0.0)) for x in points.values()), default=0.0)
     x_first = next(iter(points.values()))
@@ -363,7 +364,7 @@ def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: s
     gap = 0.25 * max(hi - lo for lo, hi in zip(*spans))
     offsets, shift = [], 0.0
     for k in range(len(motions)):
-        if k:  # motion k starts `gap` after where motion k-1 ends
+        if k and side_by_side:  # motion k starts `gap` after where motion k-1 ends
             shift = spans[1][k - 1] + shift + gap - spans[0][k]
         offsets.append(side * shift)
     everything = np.concatenate([s + o for s, o in zip(swept, offsets)])
@@ -371,7 +372,8 @@ def build_scene(problem: CoDesignProblem, points: dict[str, np.ndarray], name: s
     look_at = (low + high) / 2
     up = _up(robot)
     forward = np.cross(up, side)  # horizontal, across the row of designs
-    distance = 0.7 * float(np.linalg.norm(high - low)) + 1e-3
+    # One robot in view (the designs drawn over each other) stands back further than a row of them.
+    distance = (0.7 if side_by_side else 1.2) * float(np.linalg.norm(high - low)) + 1e-3
     # Both seen from across the row: an arm face on, a legged robot from its side and a little
     # above, so its legs show in profile and its feet on the ground.
     direction = -forward + (0.3 if robot.floating else 0.15) * up

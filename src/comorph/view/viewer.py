@@ -20,7 +20,7 @@ from matplotlib import colormaps
 
 from comorph.export.visuals import mesh_triangles
 from comorph.solve.options import effort_text
-from comorph.view.local_origin import HOST, loopback_viser_server  # noqa: F401 (HOST: where the viewer listens, 127.0.0.1)
+from comorph.view.local_origin import HOST, loopback_viser_server
 from comorph.view.scene import MotionScene, Scene
 
 _DESIGN_COLOURS = [(214, 39, 40), (31, 119, 180), (255, 127, 14), (44, 160, 44)]  # as in the picture
@@ -38,15 +38,17 @@ def load_colour(load: float | None) -> tuple[int, int, int]:
 
 
 def rod_pose(start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(wxyz, centre, length) of a viser cylinder (axis along its local z, centred) from start to end."""
+    """(wxyz, centre, length) of a viser cylinder (axis along its local z, centred) from start to end:
+    the shortest turn of z onto the rod (its roll does not show on a cylinder), in closed form
+    because the editor poses every rod after every step."""
     direction = end - start
     length = float(np.linalg.norm(direction))
-    z = direction / length if length > 0 else np.array([0.0, 0.0, 1.0])
-    seed = np.eye(3)[int(np.argmin(np.abs(z)))]
-    x = np.cross(seed, z)
-    x /= np.linalg.norm(x)
-    rotation = np.column_stack([x, np.cross(z, x), z])
-    return vtf.SO3.from_matrix(rotation).wxyz, (start + end) / 2, length
+    d = direction / length if length > 0 else np.array([0.0, 0.0, 1.0])
+    if d[2] < -1.0 + 1e-12:  # straight down: half a turn about x
+        return np.array([0.0, 1.0, 0.0, 0.0]), (start + end) / 2, length
+    # q = (1 + z.d, z x d) normalised, with z x d = (-d_y, d_x, 0).
+    wxyz = np.array([1.0 + d[2], -d[1], d[0], 0.0])
+    return wxyz / np.linalg.norm(wxyz), (start + end) / 2, length
 
 
 def _wxyz(rotation: np.ndarray) -> np.ndarray:
@@ -54,15 +56,18 @@ def _wxyz(rotation: np.ndarray) -> np.ndarray:
 
 
 class _MotionNodes:
-    """The viser nodes of one motion, under a frame translated by the motion's offset."""
+    """The viser nodes of one motion, under a frame translated by the motion's offset; `opacity`
+    fades the whole motion (the editor's ghost of the starting design)."""
 
-    def __init__(self, server: viser.ViserServer, root: str, motion: MotionScene, offset: np.ndarray, colour: tuple[int, int, int], thickness: float, up: np.ndarray):
+    def __init__(self, server: viser.ViserServer, root: str, motion: MotionScene, offset: np.ndarray, colour: tuple[int, int, int], thickness: float, up: np.ndarray, opacity: float = 1.0):
         self.motion = motion
+        self.up, self.thickness = up, thickness
+        faded = None if opacity >= 1.0 else opacity
         scene = server.scene
         self.frame = scene.add_frame(root, show_axes=False, position=offset)
         first = motion.frames[0]
         self.boxes = [
-            scene.add_box(f"{root}/box{k}", color=colour if b.name.startswith("link:") else tuple(c // 2 for c in colour), dimensions=b.size, opacity=0.55)
+            scene.add_box(f"{root}/box{k}", color=colour if b.name.startswith("link:") else tuple(c // 2 for c in colour), dimensions=b.size, opacity=0.55 * opacity)
             for k, b in enumerate(first.boxes)
         ]
         # A link's visual meshes (an imported URDF's) draw it instead of its box; a mesh no reader takes keeps the box.
@@ -70,12 +75,12 @@ class _MotionNodes:
         for k, m in enumerate(first.meshes):
             triangles = mesh_triangles(m.file)
             if triangles is not None:
-                self.meshes.append((k, scene.add_mesh_simple(f"{root}/mesh{k}", triangles[0] * m.scale, triangles[1], color=colour, opacity=0.8)))
+                self.meshes.append((k, scene.add_mesh_simple(f"{root}/mesh{k}", triangles[0] * m.scale, triangles[1], color=colour, opacity=0.8 * opacity)))
         drawn = {first.meshes[k].name.split(":", 1)[1] for k, _ in self.meshes}
         for node, box in zip(self.boxes, first.boxes):
             node.visible = box.name.split(":", 1)[1] not in drawn
-        self.rods = [scene.add_cylinder(f"{root}/rod{k}", radius=r.radius, height=max(r.length, 1e-9), color=load_colour(r.load)) for k, r in enumerate(first.rods)]
-        self.markers = [scene.add_icosphere(f"{root}/marker{k}", radius=m.radius, color=_COLOURS.get(m.name.split(":")[0], _GREY)) for k, m in enumerate(first.markers)]
+        self.rods = [scene.add_cylinder(f"{root}/rod{k}", radius=r.radius, height=max(r.length, 1e-9), color=load_colour(r.load), opacity=faded) for k, r in enumerate(first.rods)]
+        self.markers = [scene.add_icosphere(f"{root}/marker{k}", radius=m.radius, color=_COLOURS.get(m.name.split(":")[0], _GREY), opacity=faded) for k, m in enumerate(first.markers)]
         # One arrow node per foot, hidden while the foot swings.
         feet = sorted({a.name for f in motion.frames for a in f.arrows})
         self.arrows = {
@@ -83,17 +88,32 @@ class _MotionNodes:
             for name in feet
         }
         if motion.targets.size:
-            scene.add_point_cloud(f"{root}/target_path", motion.targets.reshape(-1, 3), (170, 170, 170), point_size=0.4 * thickness, point_shape="circle")
+            self.target_path = scene.add_point_cloud(f"{root}/target_path", motion.targets.reshape(-1, 3), (170, 170, 170), point_size=0.4 * thickness, point_shape="circle")
             self.targets = scene.add_point_cloud(f"{root}/targets", motion.targets[0], (20, 20, 20), point_size=0.9 * thickness, point_shape="diamond")
         else:
             self.targets = None
-        # The title floats above the middle of everything the motion sweeps.
-        points = np.concatenate([f.points() for f in motion.frames])
-        middle = (points.min(axis=0) + points.max(axis=0)) / 2
-        top = (points @ up).max() + 2 * thickness
+        self.title = scene.add_label(f"{root}/title", self._title_text(), position=self._title_position(), anchor="bottom-center")
+
+    def _title_text(self) -> str:
         # Short, on two lines: a label as wide as the robot would run into its neighbour's (the
         # panel gives the peak's actuator and frame).
-        scene.add_label(f"{root}/title", f"{motion.label}\npeak {effort_text(motion.peak, motion.units[motion.peak_actuator])}", position=middle + (top - middle @ up) * up, anchor="bottom-center")
+        motion = self.motion
+        return f"{motion.label}\npeak {effort_text(motion.peak, motion.units[motion.peak_actuator])}"
+
+    def _title_position(self) -> np.ndarray:
+        """Above the middle of everything the motion sweeps."""
+        points = np.concatenate([f.points() for f in self.motion.frames])
+        middle = (points.min(axis=0) + points.max(axis=0)) / 2
+        top = (points @ self.up).max() + 2 * self.thickness
+        return middle + (top - middle @ self.up) * self.up
+
+    def replace(self, motion: MotionScene) -> None:
+        """Draw another motion of the same robot and plan (the editor's point after a step); the
+        next show() poses it."""
+        self.motion = motion
+        self.title.text, self.title.position = self._title_text(), self._title_position()
+        if self.targets is not None:
+            self.target_path.points = motion.targets.reshape(-1, 3)
 
     def show(self, frame: int, arrows_visible: bool) -> None:
         primitives = self.motion.frames[frame]
@@ -119,9 +139,10 @@ class _MotionNodes:
 class Viewer:
     """A viser server showing scenes (one per task), with a time slider and play/pause."""
 
-    def __init__(self, scenes: dict[str, Scene], port: int = 8080):
+    def __init__(self, scenes: dict[str, Scene], port: int = 8080, host: str = HOST, opacities: list[float] | None = None):
+        """`opacities`: per motion of a scene (default all opaque); `host`: see loopback_viser_server."""
         self.scenes = scenes
-        self.server = loopback_viser_server(port, label="comorph", verbose=False)
+        self.server = loopback_viser_server(port, host=host, label="comorph", verbose=False)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._playing = False
@@ -134,7 +155,7 @@ class Viewer:
         for task, s in scenes.items():
             self.roots[task] = self.server.scene.add_frame(f"/{task}", show_axes=False, visible=task == next(iter(scenes)))
             self.nodes[task] = [
-                _MotionNodes(self.server, f"/{task}/{m.label}", m, o, _DESIGN_COLOURS[k % len(_DESIGN_COLOURS)], s.thickness, s.up)
+                _MotionNodes(self.server, f"/{task}/{m.label}", m, o, _DESIGN_COLOURS[k % len(_DESIGN_COLOURS)], s.thickness, s.up, 1.0 if opacities is None else opacities[k])
                 for k, (m, o) in enumerate(zip(s.motions, s.offsets))
             ]
         if np.allclose(scene.up, [0.0, 0.0, 1.0]):  # the ground, for robots with z up
