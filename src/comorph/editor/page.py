@@ -91,7 +91,7 @@ class EditorPage(Viewer):
                     buttons = gui.add_button_group("change", self._step_labels())
                     buttons.on_click(lambda event, name=name: self._step_clicked(name, event.target.value))
                     pin = gui.add_checkbox("pin", initial_value=False)
-                    pin.on_update(lambda event, name=name: self.session.pin(name, event.target.value))
+                    pin.on_update(lambda event, name=name: self._pin(name, event.target.value))
                     self.parameter_rows[name] = (value, buttons, pin)
         with gui.add_folder("Undo, redo, save"):
             self.undo_button = gui.add_button("Undo", icon="arrow-back-up")
@@ -140,6 +140,10 @@ class EditorPage(Viewer):
     def _step_clicked(self, name: str, label: str) -> None:
         sign = -1.0 if label.startswith("\u2212") else 1.0
         self.change_parameter(name, sign * float(self.step_mm.value) / 1000.0)
+
+    def _pin(self, name: str, pinned: bool) -> None:
+        self.session.pin(name, pinned)
+        self._refresh_panels()
 
     def lower_peak_once(self) -> None:
         rate, motion_only = float(self.rate.value) / 100.0, bool(self.motion_only.value)
@@ -224,8 +228,9 @@ class EditorPage(Viewer):
         design = session.design()
         for name, (value, buttons, _) in self.parameter_rows.items():
             lower, upper = session.bounds(name)
-            value.content = f"**{mm(design[name])} mm** (bounds {mm(lower)} to {mm(upper)} mm)"
-            buttons.disabled = name in session.pinned
+            pinned = name in session.pinned
+            value.content = f"**{mm(design[name])} mm** (bounds {mm(lower)} to {mm(upper)} mm){'; pinned' if pinned else ''}"
+            buttons.visible = not pinned  # (viser's button groups cannot be disabled)
         self.undo_button.disabled, self.redo_button.disabled = not session.can_undo, not session.can_redo
         self._plot_history()
         self.sensitivity_table.content = self._sensitivity_text()

@@ -111,6 +111,8 @@ class _MotionNodes:
         """Draw another motion of the same robot and plan (the editor's point after a step); the
         next show() poses it."""
         self.motion = motion
+        for node, box in zip(self.boxes, motion.frames[0].boxes):  # a link's length is part of the design
+            node.dimensions = box.size
         self.title.text, self.title.position = self._title_text(), self._title_position()
         if self.targets is not None:
             self.target_path.points = motion.targets.reshape(-1, 3)
