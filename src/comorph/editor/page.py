@@ -5,12 +5,12 @@ design drawn over a faint ghost of the starting one, and panels:
 
 - Why: the peak force, which actuator at which time; what limits the design now (the tightest
   constraint, in words); what the last request did; d peak / d p for every design parameter.
-- Lower the peak force: play / pause of force-driven steps, their rate, one step, motion only.
-- Design parameters: per parameter its value and bounds, -step / +step buttons (length-driven mode,
-  step size set above them) and a pin.
-- Undo, redo, save (a normal run directory).
 - History: the peak and each design parameter over the accepted steps, and the force of the
   critical actuator over time (now and at the start).
+- Lower the peak force: play / pause of force-driven steps, their rate, one step, motion only.
+- Undo, redo, save (a normal run directory).
+- Design parameters: per parameter its value and bounds, -step / +step buttons (length-driven mode,
+  step size set above them) and a pin.
 
 Every button only enqueues on the worker (editor/worker.py), so the page never waits for a step;
 the worker calls `refresh` after each one. The GUI state lives in the server: a closed tab loses
@@ -38,6 +38,7 @@ from comorph.view.viewer import Viewer
 
 GHOST, CURRENT = "start", "current"
 GHOST_OPACITY = 0.25
+NUMBERED = {"x": uplot.Scale(time=False)}  # steps and seconds, not dates
 _SERIES_COLOURS = ["#d62728", "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 
 
@@ -71,9 +72,29 @@ class EditorPage(Viewer):
     def _build_gui(self) -> None:
         super()._build_gui()  # header, time slider, play, speed, contact forces, frame status
         gui, session = self.server.gui, self.session
+        gui.configure_theme(control_width="large", show_share_button=False)  # room for the tables and plots
         with gui.add_folder("Why"):
             self.why = gui.add_markdown("")
             self.sensitivity_table = gui.add_markdown("")
+        with gui.add_folder("History"):
+            names = session.parameter_names
+            self.peak_plot = gui.add_uplot(
+                (np.zeros(1), np.zeros(1)), (uplot.Series(label="step"), uplot.Series(label="peak", stroke="#d62728", width=2)), title="peak force over the accepted steps", aspect=1.6, scales=NUMBERED
+            )
+            self.design_plot = gui.add_uplot(
+                tuple(np.zeros(1) for _ in range(len(names) + 1)),
+                (uplot.Series(label="step"), *(uplot.Series(label=n, stroke=_SERIES_COLOURS[k % len(_SERIES_COLOURS)], width=1.5) for k, n in enumerate(names))),
+                title="design parameters (mm) over the accepted steps",
+                aspect=1.2,
+                scales=NUMBERED,
+            )
+            self.profile_plot = gui.add_uplot(
+                (np.zeros(1), np.zeros(1), np.zeros(1)),
+                (uplot.Series(label="t (s)"), uplot.Series(label="now", stroke="#d62728", width=2), uplot.Series(label="start", stroke="#999999", width=1.5, dash=(4, 4))),
+                title="the critical actuator over time",
+                aspect=1.6,
+                scales=NUMBERED,
+            )
         with gui.add_folder("Lower the peak force"):
             self.rate = gui.add_slider("rate (% per step)", min=0.1, max=10.0, step=0.1, initial_value=100 * session.options.rate)
             self.motion_only = gui.add_checkbox("motion only (design pinned)", initial_value=False)
@@ -81,6 +102,15 @@ class EditorPage(Viewer):
             self.play_force.on_click(lambda _: self.toggle_force_play())
             self.one_step = gui.add_button("One step")
             self.one_step.on_click(lambda _: self.lower_peak_once())
+        with gui.add_folder("Undo, redo, save"):
+            self.undo_button = gui.add_button("Undo", icon="arrow-back-up")
+            self.undo_button.on_click(lambda _: self.undo())
+            self.redo_button = gui.add_button("Redo", icon="arrow-forward-up")
+            self.redo_button.on_click(lambda _: self.redo())
+            self.save_path = gui.add_text("save to", initial_value=str(default_run_directory(self.save_parent, f"{session.run.spec.name}-edit")))
+            self.save_button = gui.add_button("Save", icon="device-floppy")
+            self.save_button.on_click(lambda _: self.save())
+            self.save_status = gui.add_markdown("")
         with gui.add_folder("Design parameters"):
             self.step_mm = gui.add_number("step (mm)", initial_value=1.0, min=0.01, max=100.0, step=0.01)
             self.step_mm.on_update(lambda _: self._relabel_steps())
@@ -93,32 +123,6 @@ class EditorPage(Viewer):
                     pin = gui.add_checkbox("pin", initial_value=False)
                     pin.on_update(lambda event, name=name: self._pin(name, event.target.value))
                     self.parameter_rows[name] = (value, buttons, pin)
-        with gui.add_folder("Undo, redo, save"):
-            self.undo_button = gui.add_button("Undo", icon="arrow-back-up")
-            self.undo_button.on_click(lambda _: self.undo())
-            self.redo_button = gui.add_button("Redo", icon="arrow-forward-up")
-            self.redo_button.on_click(lambda _: self.redo())
-            self.save_path = gui.add_text("save to", initial_value=str(default_run_directory(self.save_parent, f"{session.run.spec.name}-edit")))
-            self.save_button = gui.add_button("Save", icon="device-floppy")
-            self.save_button.on_click(lambda _: self.save())
-            self.save_status = gui.add_markdown("")
-        with gui.add_folder("History"):
-            names = session.parameter_names
-            self.peak_plot = gui.add_uplot(
-                (np.zeros(1), np.zeros(1)), (uplot.Series(label="step"), uplot.Series(label="peak", stroke="#d62728", width=2)), title="peak force over the accepted steps", aspect=1.6
-            )
-            self.design_plot = gui.add_uplot(
-                tuple(np.zeros(1) for _ in range(len(names) + 1)),
-                (uplot.Series(label="step"), *(uplot.Series(label=n, stroke=_SERIES_COLOURS[k % len(_SERIES_COLOURS)], width=1.5) for k, n in enumerate(names))),
-                title="design parameters (mm) over the accepted steps",
-                aspect=1.2,
-            )
-            self.profile_plot = gui.add_uplot(
-                (np.zeros(1), np.zeros(1), np.zeros(1)),
-                (uplot.Series(label="t (s)"), uplot.Series(label="now", stroke="#d62728", width=2), uplot.Series(label="start", stroke="#999999", width=1.5, dash=(4, 4))),
-                title="the critical actuator over time",
-                aspect=1.6,
-            )
 
     def _header_text(self) -> str:
         return f"**{self.scene.name}**: editing; the faint robot is the starting design"
