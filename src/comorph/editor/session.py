@@ -23,6 +23,7 @@ from comorph.editor.sensitivity import peak_sensitivities
 from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.run import Run
+from comorph.solve.edit_step import Linearization
 from comorph.solve.minimax import Minimax
 from comorph.solve.optimize import check_starting_point, point_record, take_step
 from comorph.solve.options import EditMode, IterationRecord, OptimizeOptions, OptimizeResult, StopReason, effort_text
@@ -83,7 +84,10 @@ class EditSession:
         self.pinned: set[str] = set()
         self.last_step = "no step yet"
         self._minimax = Minimax(options.rate)  # keeps the QP's active set between force steps
-        self._sensitivities: dict[int, dict[str, float]] = {}  # by id of the point's x
+        # Per point (by id, with the point itself to tell a reused id): its linearisation, computed
+        # once for the sensitivities and reused by the next step from there, and its sensitivities.
+        self._linearizations: dict[int, tuple[np.ndarray, Linearization]] = {}
+        self._sensitivities: dict[int, tuple[np.ndarray, dict[str, float]]] = {}
         self._lock = threading.RLock()
 
     @classmethod
@@ -147,16 +151,30 @@ class EditSession:
         actuator = self.problem.robot.actuators[peak.actuator]
         return Explanation(peak.force, actuator.unit, actuator.name, time, task, self.problem.tightest_inequality(x), last)
 
+    def linearization(self, x: np.ndarray) -> Linearization:
+        """r, A1, g, A2 at the accepted point x, computed once (the page asks for the sensitivities
+        right after a step, so the next step from there starts warm)."""
+        with self._lock:
+            held = self._linearizations.get(id(x))
+        if held is not None and held[0] is x:
+            return held[1]
+        lin = Linearization.at(self.problem, x)
+        with self._lock:
+            live = {id(p.x) for p in self.points}
+            self._linearizations = {k: v for k, v in self._linearizations.items() if k in live} | {id(x): (x, lin)}
+        return lin
+
     def sensitivities(self) -> dict[str, float]:
         """d peak / d p of the current point for every design parameter (editor/sensitivity.py), cached per point."""
         with self._lock:
             x = self.x
-            cached = self._sensitivities.get(id(x))
-        if cached is None:
-            cached = peak_sensitivities(self.problem, x, weights=self.options.weights)
-            with self._lock:
-                self._sensitivities[id(x)] = cached
-        return cached
+            held = self._sensitivities.get(id(x))
+        if held is not None and held[0] is x:
+            return held[1]
+        values = peak_sensitivities(self.problem, x, self.linearization(x), weights=self.options.weights)
+        with self._lock:
+            self._sensitivities[id(x)] = (x, values)
+        return values
 
     # The edits.
     def pin(self, name: str, pinned: bool = True) -> None:
@@ -216,7 +234,7 @@ class EditSession:
 
     def _step(self, x: np.ndarray, request, kind: EditKind, options: OptimizeOptions) -> StepReport:
         options = dataclasses.replace(self.options, mode=options.mode, parameter=options.parameter, delta=options.delta, rate=options.rate)
-        outcome = take_step(self.problem, x, request, options)
+        outcome = take_step(self.problem, x, request, options, self.linearization(x))
         with self._lock:
             if self.x is not x:  # the point changed meanwhile (an undo): this step started elsewhere
                 return StepReport(False, request.description, "the current point changed while the step ran; ask again")

@@ -94,12 +94,13 @@ class StepOutcome:
     timings: dict
 
 
-def take_step(problem: CoDesignProblem, x: np.ndarray, request, options: OptimizeOptions = OptimizeOptions()) -> StepOutcome:
+def take_step(problem: CoDesignProblem, x: np.ndarray, request, options: OptimizeOptions = OptimizeOptions(), lin: Linearization | None = None) -> StepOutcome:
     """One iteration of Algorithm 1 for `request` at x: the step, retracted, re-checked against
     the error threshold and the inequality tolerance, and halved until a step passes (a descent
-    request must also lower the peak). A rejected step never replaces x."""
+    request must also lower the peak). A rejected step never replaces x. `lin`: the linearisation
+    at x when the caller has it already (the editor computes it while the user looks)."""
     t0 = time.perf_counter()
-    lin = Linearization.at(problem, x)
+    lin = lin or Linearization.at(problem, x)
     timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
     scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
     message = ""
