@@ -188,3 +188,21 @@ def test_cli_edit_on_an_explicit_host_warns_and_still_checks_the_origin():
     finally:
         process.send_signal(signal.SIGINT)
         process.wait(timeout=60)
+
+
+def test_a_multi_task_spec_gets_a_scene_per_task_and_the_profile_of_the_peaks_task():
+    page = EditorPage(EditSession.open(comorph.bundled_spec("tetrabot", "both.yaml")), port=0)
+    try:
+        assert sorted(page.nodes) == ["rolling", "walking"] and page.task_choice.options == ("rolling", "walking")
+        page.change_parameter("thigh", 0.001)
+        assert page.wait_for_scene_updates(1, 120) and page.worker.wait_idle(120)
+        problem, x = page.session.problem, page.session.x
+        task, _ = problem.task_frame(problem.peak(x).frame)
+        assert page.why.content.startswith("**peak**") and f" in {task})" in page.why.content
+        times, now, start = page.profile_plot.data
+        assert np.array_equal(times, problem.tasks[task].node_times) and not np.array_equal(now, start)
+        for nodes in page.nodes.values():  # every task's current design is redrawn with the longer thigh
+            sizes = [np.array([b.size for b in n.motion.frames[0].boxes]) for n in nodes]
+            assert not np.allclose(sizes[1], sizes[0])
+    finally:
+        page.stop()

@@ -281,10 +281,10 @@ class EditorPage(Viewer):
         designs = np.array([problem.layout.design(p.x) for p in path]) * 1000.0
         self.design_plot.data = (steps, *designs.T)
         peak = problem.peak(session.x)
-        times = problem.node_times if hasattr(problem, "node_times") else np.arange(problem.layout.tau(session.x).shape[0], dtype=float)
-        now = np.abs(problem.layout.tau(session.x)[:, peak.actuator])
-        start = np.abs(problem.layout.tau(session.start)[:, peak.actuator])
-        self.profile_plot.data = (np.asarray(times, float), now, start)
+        task = problem.task_problems[problem.task_frame(peak.frame)[0]] if hasattr(problem, "task_frame") else problem  # the peak's task
+        now = np.abs(task.layout.tau(session.x)[:, peak.actuator])
+        start = np.abs(task.layout.tau(session.start)[:, peak.actuator])
+        self.profile_plot.data = (np.asarray(task.node_times, float), now, start)
 
     def stop(self) -> None:
         self.worker.stop()
