@@ -6,6 +6,7 @@ that the other commands read."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import threading
@@ -130,7 +131,9 @@ def test_the_explanation_names_the_peak_actuator_its_time_and_the_tightest_limit
     peak = session.problem.peak(session.x)
     assert explanation.peak == peak.force and explanation.actuator == session.problem.robot.actuator_names[peak.actuator]
     assert explanation.time == pytest.approx(session.problem.node_times[peak.frame])
-    assert explanation.tightest == session.problem.tightest_inequality(session.x) and "margin" in explanation.tightest
+    tightest = session.problem.tightest_inequality(session.x)  # e.g. "actuator4 (joint4) moment arm at frame 6 at its lower bound (margin 0.0203)"
+    frame = int(re.search(r"at frame (\d+)", tightest)[1])
+    assert explanation.tightest == tightest.replace(f"at frame {frame}", f"at frame {frame} (t = {session.problem.plan.times[frame]:.2f} s)") and "margin" in explanation.tightest
     assert explanation.peak_text == f"{explanation.peak:.1f} N ({explanation.actuator} at t = {explanation.time:.2f} s)"
 
 

@@ -12,6 +12,7 @@ leaves the last accepted point in place and says why.
 from __future__ import annotations
 
 import dataclasses
+import re
 import threading
 from dataclasses import dataclass
 from enum import Enum
@@ -69,6 +70,17 @@ class Explanation:
     def peak_text(self) -> str:
         where = f" in {self.task}" if self.task else ""
         return f"{effort_text(self.peak, self.unit)} ({self.actuator} at t = {self.time:.2f} s{where})"
+
+
+def tightest_in_words(problem, x: np.ndarray) -> str:
+    """The tightest inequality (problem.tightest_inequality), with the time of the frame it names."""
+    text = problem.tightest_inequality(x)
+    tasks = getattr(problem, "tasks", None)
+    prefix = re.match(r"([^:]+): ", text)  # a multi-task problem names the task first
+    plan = tasks[prefix[1]].plan if tasks and prefix and prefix[1] in tasks else getattr(problem, "plan", None)
+    if plan is None:
+        return text
+    return re.sub(r"\bframe (\d+)\b", lambda m: f"frame {m[1]} (t = {plan.times[int(m[1])]:.2f} s)" if int(m[1]) < len(plan.times) else m[0], text)
 
 
 class EditSession:
@@ -149,7 +161,7 @@ class EditSession:
         else:
             time = float(self.problem.node_times[node])
         actuator = self.problem.robot.actuators[peak.actuator]
-        return Explanation(peak.force, actuator.unit, actuator.name, time, task, self.problem.tightest_inequality(x), last)
+        return Explanation(peak.force, actuator.unit, actuator.name, time, task, tightest_in_words(self.problem, x), last)
 
     def linearization(self, x: np.ndarray) -> Linearization:
         """r, A1, g, A2 at the accepted point x, computed once (the page asks for the sensitivities
