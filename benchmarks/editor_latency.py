@@ -85,7 +85,9 @@ def main() -> None:
     print(f"{len(latencies)} accepted edits ({rejected} not accepted), browser {'open' if browser is not None else 'not open'}, load average {load:.1f} on {os.cpu_count()} cores")
     print(f"click to updated scene: median {np.median(latencies):.1f} ms, 95th percentile {np.percentile(latencies, 95):.1f} ms, max {latencies.max():.1f} ms")
     print(f"  its CPU time on the worker thread: median {np.median(cpu):.1f} ms, 95th percentile {np.percentile(cpu, 95):.1f} ms")
-    print(f"  of which the edit step (QP, retraction, re-check; the Jacobian is warm): median {np.median(steps):.1f} ms, 95th percentile {np.percentile(steps, 95):.1f} ms")
+    print(f"  of which the edit step's QP and retraction (the Jacobian is warm): median {np.median(steps):.1f} ms, 95th percentile {np.percentile(steps, 95):.1f} ms")
+    rest = latencies - steps
+    print(f"  and the rest (the re-check and record, the new point's scene, the nodes): median {np.median(rest):.1f} ms, 95th percentile {np.percentile(rest, 95):.1f} ms")
 
 
 def open_browser(url: str):
