@@ -61,6 +61,7 @@ class EditorPage(Viewer):
         self.save_parent = save_parent
         self.scene_updates = 0  # accepted points drawn so far (tests and the benchmark wait on it)
         self.on_scene_updated: Callable[[], None] | None = None  # called once the scene shows a new point
+        self.last_message = session.last_step  # what the last request did, for the Why panel
         self._drawn = threading.Condition()
         super().__init__(editor_scenes(session, session.x), port, host=host, opacities=[GHOST_OPACITY, 1.0])
         for nodes in self.nodes.values():  # one title, the current design's (the ghost's would sit on it)
@@ -228,7 +229,7 @@ class EditorPage(Viewer):
 
     def _refresh_panels(self) -> None:
         session = self.session
-        self.why.content = self._why_text(getattr(self, "last_message", session.last_step))
+        self.why.content = self._why_text(self.last_message)
         design = session.design()
         for name, (value, buttons, _) in self.parameter_rows.items():
             lower, upper = session.bounds(name)
@@ -242,7 +243,7 @@ class EditorPage(Viewer):
     def _why_text(self, last: str) -> str:
         explanation = self.session.explanation()
         steps = len(self.session.history()) - 1
-        busy = " (solving\u2026)" if self.worker_busy else ""
+        busy = " (solving\u2026)" if self.worker.busy else ""
         return "\n".join(
             [
                 f"**peak** {explanation.peak_text}",
@@ -254,10 +255,6 @@ class EditorPage(Viewer):
                 f"{steps} accepted step{'s' if steps != 1 else ''} from the start",
             ]
         )
-
-    @property
-    def worker_busy(self) -> bool:
-        return hasattr(self, "worker") and self.worker.busy
 
     def _sensitivity_text(self) -> str:
         session = self.session
