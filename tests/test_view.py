@@ -237,9 +237,10 @@ def test_fourbar_bars_close_the_loop(spec_path):
 
 def test_rod_pose_turns_the_cylinder_axis_onto_the_rod():
     rng = np.random.default_rng(0)
-    for _ in range(20):
-        start, end = rng.normal(size=3), rng.normal(size=3)
+    straight = [(np.zeros(3), np.array([0.0, 0.0, s])) for s in (-2.0, 2.0)]  # along -z (the half turn) and +z
+    for start, end in straight + [(rng.normal(size=3), rng.normal(size=3)) for _ in range(20)]:
         wxyz, centre, length = rod_pose(start, end)
+        assert np.linalg.norm(wxyz) == pytest.approx(1.0)
         w, v = wxyz[0], wxyz[1:]
         z = np.array([0.0, 0.0, 1.0])
         turned = z + 2 * w * np.cross(v, z) + 2 * np.cross(v, np.cross(v, z))  # quaternion rotation of z
