@@ -54,6 +54,7 @@ from comorph.solve import (
     ForceStrategy,
     IterationRecord,
     Linearization,
+    ObjectiveOptions,
     OptimizeOptions,
     OptimizeResult,
     QPSolver,
@@ -64,7 +65,7 @@ from comorph.solve import (
     solve_edit_step,
 )
 from comorph.solve.nlp import NLPOptions, NLPResult
-from comorph.spec import Spec, Transcription, load_spec, parse_spec, with_transcription
+from comorph.spec import ObjectiveKind, Spec, Transcription, load_spec, parse_spec, with_objective, with_transcription
 from comorph.version import __version__
 
 
@@ -89,6 +90,8 @@ __all__ = [
     "MultiTaskProblem",
     "NLPOptions",
     "NLPResult",
+    "ObjectiveKind",
+    "ObjectiveOptions",
     "OptimizeOptions",
     "OptimizeResult",
     "Peak",
@@ -115,5 +118,6 @@ __all__ = [
     "problem_from_spec",
     "retract",
     "solve_edit_step",
+    "with_objective",
     "with_transcription",
 ]

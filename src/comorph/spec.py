@@ -1,7 +1,9 @@
 """The YAML spec of a robot and its task, validated with pydantic.
 
 A scalar field of the robot may be a number or the name of a design parameter; using the
-same name in several places ties them (one shared parameter). All values are SI (m, kg, s);
+same name in several places ties them (one shared parameter). An offset (of a joint or a point)
+may also name it with a sign and a constant, `-name`, `name + 0.02` or `-name - 0.01` (spaces
+around the operator), so a point can sit against or beyond a length that runs along a negative axis. All values are SI (m, kg, s);
 angles are in degrees only where the field name says so (`lower_deg`).
 """
 
@@ -56,17 +58,30 @@ class PointSpec(_Strict):
     offset: ScalarVector3 = (0.0, 0.0, 0.0)
 
 
+class MimicSpec(_Strict):
+    """A joint that moves with another (a URDF `<mimic>` folded in): q = multiplier * q_joint + offset
+    (offset in rad, m for a prismatic joint). It has no coordinate of its own, so it takes no
+    actuator and its own limits are not bounds of the motion (its master's are)."""
+
+    joint: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
 class JointSpec(_Strict):
-    """A revolute joint at `anchor` + `offset` on its parent link (in the parent's frame).
+    """A revolute or prismatic joint at `anchor` + `offset` on its parent link (in the parent's frame).
 
     `rpy_deg` = [roll, pitch, yaw] is a fixed rotation of the joint frame relative to the parent
-    link frame, applied after the offset and before the joint turns (URDF's `<origin rpy>`:
-    R_origin = Rz(yaw) Ry(pitch) Rx(roll)). `axis` is expressed in that rotated frame, and the
-    child link frame is R_WL = R_WP R_origin R(axis, q) at p_WL = p_WP + R_WP (anchor + offset).
+    link frame, applied after the offset and before the joint moves (URDF's `<origin rpy>`:
+    R_origin = Rz(yaw) Ry(pitch) Rx(roll)). `axis` is expressed in that rotated frame. A revolute
+    joint turns the child: R_WL = R_WP R_origin R(axis, q) at p_WL = p_WP + R_WP (anchor + offset).
+    A prismatic joint slides it by q metres along the axis: R_WL = R_WP R_origin at
+    p_WL = p_WP + R_WP (anchor + offset + R_origin axis q). A revolute joint's limits are in
+    degrees (`lower_deg`, ...), a prismatic joint's in metres (`lower`, `upper`, m/s, m/s^2).
     """
 
     name: str
-    type: Literal["revolute"] = "revolute"
+    type: Literal["revolute", "prismatic"] = "revolute"
     axis: Vector3
     anchor: Literal["start", "end"] = "end"  # where on the parent link the joint sits
     offset: ScalarVector3 = (0.0, 0.0, 0.0)
@@ -75,6 +90,20 @@ class JointSpec(_Strict):
     upper_deg: float = 180.0
     velocity_limit_deg_s: float | None = None  # |joint speed| bound, deg/s (absent: none)
     acceleration_limit_deg_s2: float | None = None  # |joint acceleration| bound, deg/s^2 (absent: none)
+    # Prismatic joints only (SI): the position range (m, both required), |speed| (m/s), |acceleration| (m/s^2).
+    lower: float | None = None
+    upper: float | None = None
+    velocity_limit: float | None = None
+    acceleration_limit: float | None = None
+    mimic: MimicSpec | None = None  # moves with another joint, without a coordinate of its own
+
+    @property
+    def prismatic(self) -> bool:
+        return self.type == "prismatic"
+
+
+REVOLUTE_ONLY_FIELDS = ("lower_deg", "upper_deg", "velocity_limit_deg_s", "acceleration_limit_deg_s2")
+PRISMATIC_ONLY_FIELDS = ("lower", "upper", "velocity_limit", "acceleration_limit")
 
 
 class VisualSpec(_Strict):
@@ -215,7 +244,42 @@ class FourBarActuatorSpec(_Strict):
     min_moment_arm: float = DEFAULT_MIN_MOMENT_ARM_M
 
 
-ActuatorSpec = Annotated[RotaryActuatorSpec | LinearActuatorSpec | FourBarActuatorSpec, Field(discriminator="type")]
+class PrismaticActuatorSpec(_Strict):
+    """A direct linear motor along a prismatic joint (a lead screw, a gripper's finger drive): its
+    force (N) is the joint's generalised force, moment arm 1. Optional ratings: its peak force
+    (N) and top speed (m/s, the joint's), e.g. a URDF's effort and velocity."""
+
+    type: Literal["prismatic"]
+    name: str
+    joint: str
+    max_force: float | None = None  # N (absent: none)
+    max_speed: float | None = None  # m/s (absent: none)
+
+
+ActuatorSpec = Annotated[RotaryActuatorSpec | LinearActuatorSpec | FourBarActuatorSpec | PrismaticActuatorSpec, Field(discriminator="type")]
+
+
+def coordinate_links(spec: Spec) -> list:
+    """The links whose joint has a coordinate of its own (not a folded mimic), in spec order."""
+    return [link for link in spec.links if link.joint.mimic is None]
+
+
+def joint_pose_coordinates(spec: Spec, pose) -> np.ndarray:
+    """A joint pose as the spec writes it (initial_pose_deg, one per joint with a coordinate:
+    degrees, metres for a prismatic joint) as joint coordinates (rad, m)."""
+    pose = np.asarray(pose, dtype=float)
+    return np.where([link.joint.prismatic for link in coordinate_links(spec)], pose, np.deg2rad(pose))
+
+
+def joint_pose_in_spec_units(spec: Spec, joints) -> np.ndarray:
+    """Joint coordinates (rad, m) as the spec writes a pose (degrees, metres for a prismatic joint)."""
+    joints = np.asarray(joints, dtype=float)
+    return np.where([link.joint.prismatic for link in coordinate_links(spec)], joints, np.rad2deg(joints))
+
+
+def actuator_unit(act) -> str:
+    """An actuator's effort unit: a force (N) for linear and prismatic actuators, a torque (N m) for servos."""
+    return "N" if isinstance(act, (LinearActuatorSpec, PrismaticActuatorSpec)) else "N m"
 
 
 class PlanScaleSpec(_Strict):
@@ -281,7 +345,7 @@ class TaskSpec(_Strict):
     frames: int = Field(ge=3)
     duration: float
     targets: dict[str, list[Vector3]] = {}  # end-effector name -> one world position per frame
-    initial_pose_deg: list[float] | None = None  # IK seed at the first frame, one angle per joint
+    initial_pose_deg: list[float] | None = None  # IK seed at the first frame, one angle per joint (deg; m for a prismatic joint)
     base_position: list[Vector3] | None = None  # floating base: planned position per frame (m)
     base_rpy_deg: list[Vector3] | None = None  # floating base: planned roll, pitch, yaw per frame
     contacts: dict[str, list[int]] = {}  # end effector -> 1 (stance) or 0 (swing) per frame
@@ -293,6 +357,30 @@ class TaskSpec(_Strict):
     transcription: Transcription = Transcription.HERMITE
     collocation: StrictInt = 3  # hermite: interior collocation points per interval, 0..20
     swing_clearance: float = 0.0  # m: least height of a swinging foot above the ground between frames
+
+
+class ObjectiveKind(str, Enum):
+    """What force and motion modes lower (`objective.kind`): the peak actuator force (the paper's),
+    the RMS actuator force over the motion, the actuators' positive mechanical work, the robot's total
+    mass, or a weighted sum of these."""
+
+    PEAK = "peak"
+    RMS = "rms"
+    WORK = "work"
+    MASS = "mass"
+    WEIGHTED = "weighted"
+
+
+OBJECTIVE_TERMS = ("peak", "rms", "work", "mass")  # the measures a weighted sum or a bound names
+OBJECTIVE_UNITS = {"peak": "N or N m", "rms": "N or N m", "work": "J", "mass": "kg"}
+
+
+class ObjectiveSpec(_Strict):
+    """What a run lowers, and bounds that must keep holding meanwhile (an epsilon-constraint)."""
+
+    kind: ObjectiveKind = ObjectiveKind.PEAK
+    weights: dict[str, float] | None = None  # kind weighted only: term -> weight; each term divided by its value at the start
+    bounds: dict[str, float] = {}  # term -> its upper bound in SI units (N or N m, J, kg)
 
 
 class TaskReference(_Strict):
@@ -316,6 +404,7 @@ class Spec(_Strict):
     actuator_groups: dict[str, list[str]] = {}  # report the peak of each group (e.g. front vs rear legs)
     task: TaskSpec | None = None
     tasks: dict[str, TaskSpec | TaskReference] | None = None
+    objective: ObjectiveSpec = ObjectiveSpec()
     _directory: Path | None = PrivateAttr(default=None)  # where the spec file is, for relative paths
     _task_directories: dict[str, Path] = PrivateAttr(default_factory=dict)  # tasks from other files
 
@@ -360,6 +449,20 @@ def with_transcription(spec: Spec, transcription: Transcription | None = None, c
     return changed
 
 
+def with_objective(spec: Spec, kind: ObjectiveKind | None = None) -> Spec:
+    """The spec with `objective.kind` replaced (`comorph optimize --objective`), checked again; the
+    spec's weights are kept only for kind weighted, its bounds always."""
+    if kind is None:
+        return spec
+    kind = ObjectiveKind(kind)
+    weights = spec.objective.weights if kind is ObjectiveKind.WEIGHTED else None
+    if kind is ObjectiveKind.WEIGHTED and weights is None:
+        raise SpecError("--objective", "weighted needs objective.weights in the spec", "add e.g. objective: {weights: {peak: 1.0, mass: 10.0}} to the spec")
+    changed = spec.model_copy(update={"objective": spec.objective.model_copy(update={"kind": kind, "weights": weights})})
+    _check_objective(changed.objective)
+    return changed
+
+
 def _format_location(loc: tuple) -> str:
     text = ""
     for part in loc:
@@ -377,7 +480,7 @@ def parse_spec(data: dict, source: str = "spec", directory: str | Path | None = 
     except ValidationError as error:
         first = error.errors()[0]
         # Union members report their own name in loc; drop those to name the field the user wrote.
-        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar", "TaskSpec", "TaskReference", "walk", "trot", "roll"))
+        loc = tuple(p for p in first["loc"] if p not in ("float", "str", "rotary", "linear", "fourbar", "prismatic", "TaskSpec", "TaskReference", "walk", "trot", "roll"))
         field = _format_location(loc) or source
         kind = first["type"]
         if kind == "missing":
@@ -398,8 +501,8 @@ def _robot_structure(spec: Spec) -> dict:
     """What makes two specs the same robot: names, topology and joint limits, not the design values."""
     return {
         "base": spec.base.type,
-        "links": [(l.name, l.parent, l.joint.name, tuple(l.joint.axis), tuple(l.joint.rpy_deg)) for l in spec.links],
-        "joint limits": [(l.joint.lower_deg, l.joint.upper_deg, l.joint.velocity_limit_deg_s, l.joint.acceleration_limit_deg_s2) for l in spec.links],
+        "links": [(l.name, l.parent, l.joint.name, l.joint.type, l.joint.mimic, tuple(l.joint.axis), tuple(l.joint.rpy_deg)) for l in spec.links],
+        "joint limits": [(l.joint.type, l.joint.lower_deg, l.joint.upper_deg, l.joint.velocity_limit_deg_s, l.joint.acceleration_limit_deg_s2, l.joint.lower, l.joint.upper, l.joint.velocity_limit, l.joint.acceleration_limit) for l in spec.links],
         "end_effectors": [(e.name, e.link) for e in spec.end_effectors],
         "actuators": [(a.name, a.type) for a in spec.actuators],
         "actuator ratings": [_actuator_ratings(a) for a in spec.actuators],
@@ -524,6 +627,29 @@ def _check_yaml_size(text: str, field: str) -> None:
             add(*sizes[event.anchor], event)
 
 
+def parameter_reference(value: str, parameters) -> tuple[float, str, float] | None:
+    """(sign, name, constant) of a scalar string that names a design parameter, read as
+    sign * name + constant: `name`, `-name`, `name + 0.02`, `-name - 0.01` (a name that is declared
+    as written is always just that name); None when it names none of `parameters`."""
+    if value in parameters:
+        return 1.0, value, 0.0
+    text, constant = value.strip(), 0.0
+    for operator, sign in ((" + ", 1.0), (" - ", -1.0)):
+        head, found, tail = text.rpartition(operator)
+        if found:
+            try:
+                constant = sign * float(tail)
+            except ValueError:
+                return None
+            text = head.strip()
+            break
+    negated = text.startswith("-")
+    name = text[1:].strip() if negated else text
+    if name not in parameters or not np.isfinite(constant):
+        return None
+    return (-1.0 if negated else 1.0), name, constant
+
+
 def check_spec(spec: Spec) -> None:
     """Cross-field checks that pydantic cannot express; raises SpecError, warns on magnitudes."""
     _check_sizes(spec)
@@ -536,9 +662,13 @@ def check_spec(spec: Spec) -> None:
 
     def scalar(value: Scalar, where: str, positive: bool = False) -> float:
         if isinstance(value, str):
-            if value not in spec.parameters:
+            reference = parameter_reference(value, spec.parameters)
+            if reference is None:
                 raise SpecError(where, f"names an unknown design parameter '{shown(value)}'", "declare it under parameters or give a number")
-            number = spec.parameters[value].value
+            sign, name, constant = reference
+            if positive and (sign, constant) != (1.0, 0.0):
+                raise SpecError(where, f"'{shown(value)}' is not a plain parameter name, and a length must be one", f"use '{shown(name)}' itself (signs and constants are for offsets)")
+            number = sign * spec.parameters[name].value + constant
             if positive and spec.parameters[value].lower <= 0:
                 raise SpecError(f"parameters.{value}", "lower bound must be positive for a length", "set lower > 0")
         else:
@@ -567,14 +697,30 @@ def check_spec(spec: Spec) -> None:
         _check_link_inertia(spec, link, where)
         if sum(a * a for a in link.joint.axis) < 1e-12:
             raise SpecError(f"{where}.joint.axis", "is the zero vector", "give a direction such as [0, 1, 0]")
+        _check_joint_kind(link.joint, f"{where}.joint")
         if link.joint.lower_deg >= link.joint.upper_deg:
             raise SpecError(f"{where}.joint", "lower_deg is not below upper_deg", "fix the joint limits")
+        _check_rating(link.joint.velocity_limit, f"{where}.joint.velocity_limit", "give the joint's top speed in m/s, e.g. 0.5", (0.0, PLAUSIBLE_LINEAR_SPEED_M_S), "m/s: prismatic velocity limits are in metres per second (was it meant in mm/s?)")
+        _check_rating(link.joint.acceleration_limit, f"{where}.joint.acceleration_limit", "give the joint's top acceleration in m/s^2, e.g. 5", (0.0, 1.0e3), "m/s^2: prismatic acceleration limits are in metres per second squared")
         _check_rating(link.joint.velocity_limit_deg_s, f"{where}.joint.velocity_limit_deg_s", "give the joint's top speed in deg/s, e.g. 180", PLAUSIBLE_ANGULAR_SPEED_DEG_S, "deg/s: velocity limits are in degrees per second")
         _check_rating(link.joint.acceleration_limit_deg_s2, f"{where}.joint.acceleration_limit_deg_s2", "give the joint's top acceleration in deg/s^2, e.g. 2000", PLAUSIBLE_ANGULAR_ACCELERATION_DEG_S2, "deg/s^2: acceleration limits are in degrees per second squared")
         for k, value in enumerate(link.joint.offset):
             scalar(value, f"{where}.joint.offset[{k}]")
         link_names.append(link.name)
         joint_names.append(link.joint.name)
+
+    for i, link in enumerate(spec.links):
+        mimic = link.joint.mimic
+        if mimic is None:
+            continue
+        where = f"links[{i}].joint.mimic.joint"
+        if mimic.joint not in joint_names or mimic.joint == link.joint.name:
+            raise SpecError(where, f"names no other joint ('{shown(mimic.joint)}')", f"use one of {[n for n in joint_names if n != link.joint.name]}")
+        master = spec.links[joint_names.index(mimic.joint)].joint
+        if master.mimic is not None:
+            raise SpecError(where, f"'{shown(mimic.joint)}' is itself a mimic joint", f"follow '{shown(master.mimic.joint)}' directly (multipliers and offsets compose)")
+        if master.prismatic != link.joint.prismatic:
+            raise SpecError(where, f"'{shown(mimic.joint)}' is {master.type} and this joint is {link.joint.type}", "mimic a joint of the same type")
 
     def point(p: PointSpec | PayloadSpec | EndEffectorSpec, where: str) -> None:
         if p.link not in link_names:
@@ -603,13 +749,19 @@ def check_spec(spec: Spec) -> None:
         if act.name in names:
             raise SpecError(f"{where}.name", f"actuator '{shown(act.name)}' is defined twice", "give each actuator a unique name")
         names.add(act.name)
-        if isinstance(act, RotaryActuatorSpec):
+        if isinstance(act, (RotaryActuatorSpec, PrismaticActuatorSpec)):
             if act.joint not in joint_names:
                 raise SpecError(f"{where}.joint", f"unknown joint '{shown(act.joint)}'", f"use one of {joint_names}")
+            _check_joint_driven(spec.links[joint_names.index(act.joint)].joint, act, where)
             actuated.add(act.joint)
-            _check_servo_ratings(act, where)
+            if isinstance(act, RotaryActuatorSpec):
+                _check_servo_ratings(act, where)
+            else:
+                _check_rating(act.max_speed, f"{where}.max_speed", "give the motor's top speed in m/s, e.g. 0.25", (0.0, PLAUSIBLE_LINEAR_SPEED_M_S), "m/s: speeds are in metres per second (was it meant in mm/s?)")
+                _check_rating(act.max_force, f"{where}.max_force", "give the motor's peak force in N", (0.0, PLAUSIBLE_FORCE_N), "N: forces are in newtons")
         elif isinstance(act, FourBarActuatorSpec):
             _check_fourbar(spec, act, where, joint_names, scalar, point)
+            _check_joint_driven(spec.links[joint_names.index(act.joint)].joint, act, where)
             _check_servo_ratings(act, where)
             _check_min_moment_arm(act, where)
         else:
@@ -637,6 +789,7 @@ def check_spec(spec: Spec) -> None:
         if not spec.parameters:
             raise SpecError("parameters", "a multi-task spec optimises one design shared by its tasks, but declares no design parameter", "declare the parameters the tasks share and use them in links or actuators")
     _check_floating_base(spec.base)
+    _check_objective(spec.objective)
     for name, task in (spec.tasks or {"task": spec.task}).items():
         _check_task(spec, task, "task" if spec.tasks is None else f"tasks.{name}", ee_names)
 
@@ -693,6 +846,8 @@ def _check_sizes(spec: Spec) -> None:
     _check_magnitudes(spec, "", "")
     for i, link in enumerate(spec.links):
         joint = link.joint
+        if joint.prismatic and None not in (joint.lower, joint.upper) and 0 < joint.upper - joint.lower < MIN_STROKE_M:
+            raise SpecError(f"links[{i}].joint", f"its range [{joint.lower}, {joint.upper}] m is shorter than {MIN_STROKE_M} m", "give the limits in m (the motion keeps 0.1 mm inside both ends)")
         if joint.upper_deg - joint.lower_deg < MIN_RANGE_DEG and joint.upper_deg > joint.lower_deg:
             raise SpecError(f"links[{i}].joint", f"its range [{joint.lower_deg}, {joint.upper_deg}] deg is narrower than {MIN_RANGE_DEG} deg", "widen it (the motion keeps 0.1 mrad inside both limits)")
         # A length parameter can grow to its upper bound, and the box's mass with it.
@@ -760,6 +915,35 @@ def _check_rating(value: float | None, where: str, fix: str, plausible: tuple[fl
         warnings.warn(f"{where} = {value} looks like a unit mistake: it is in {unit}", SpecWarning, stacklevel=3)
 
 
+def _check_joint_kind(joint: JointSpec, where: str) -> None:
+    """A revolute joint takes its limits in degrees, a prismatic one in metres: never the other's."""
+    defaults = {"lower_deg": -180.0, "upper_deg": 180.0}
+    if joint.prismatic:
+        wrong = [f for f in REVOLUTE_ONLY_FIELDS if getattr(joint, f) is not None and getattr(joint, f) != defaults.get(f)]
+        if wrong:
+            raise SpecError(f"{where}.{wrong[0]}", "is a revolute joint's limit (degrees), but this joint is prismatic", f"give {wrong[0].removesuffix('_deg_s2').removesuffix('_deg_s').removesuffix('_deg')} in metres (m, m/s, m/s^2) instead")
+        for field in ("lower", "upper"):
+            if getattr(joint, field) is None:
+                raise SpecError(f"{where}.{field}", "is missing: a prismatic joint needs its position range", "give lower and upper in m")
+        if joint.lower >= joint.upper:
+            raise SpecError(f"{where}.lower", "is not below upper", "fix the joint limits (m)")
+    else:
+        wrong = [f for f in PRISMATIC_ONLY_FIELDS if getattr(joint, f) is not None]
+        if wrong:
+            raise SpecError(f"{where}.{wrong[0]}", "is a prismatic joint's limit (metres), but this joint is revolute", f"give {wrong[0]}{'_deg_s' if wrong[0] == 'velocity_limit' else '_deg_s2' if wrong[0] == 'acceleration_limit' else '_deg'} in degrees, or set type: prismatic")
+
+
+def _check_joint_driven(joint: JointSpec, act, where: str) -> None:
+    """A servo or four-bar turns a revolute joint; a prismatic actuator pushes a prismatic one;
+    a mimic joint is driven only through the joint it follows."""
+    if joint.mimic is not None:
+        raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' moves with '{shown(joint.mimic.joint)}' (mimic) and has no coordinate of its own", f"drive '{shown(joint.mimic.joint)}' instead")
+    if isinstance(act, PrismaticActuatorSpec) and not joint.prismatic:
+        raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' is revolute, and a prismatic actuator pushes along a prismatic joint", "use type: rotary for a revolute joint")
+    if not isinstance(act, PrismaticActuatorSpec) and joint.prismatic:
+        raise SpecError(f"{where}.joint", f"joint '{shown(joint.name)}' is prismatic, and a {act.type} actuator turns a revolute joint", "use type: prismatic (a linear motor along the joint)")
+
+
 def _check_servo_ratings(act: RotaryActuatorSpec | FourBarActuatorSpec, where: str) -> None:
     """The torque-speed line needs both its ends; each rating positive and plausible."""
     if (act.stall_torque is None) != (act.no_load_speed_deg_s is None):
@@ -776,6 +960,31 @@ def _check_min_moment_arm(act: LinearActuatorSpec | FourBarActuatorSpec, where: 
         raise SpecError(f"{where}.min_moment_arm", f"must be at least 0 (got {act.min_moment_arm})", "give a distance in m, e.g. 0.003")
     if act.min_moment_arm > PLAUSIBLE_MOMENT_ARM_M:
         warnings.warn(f"{where}.min_moment_arm = {act.min_moment_arm} m looks too large: it is in metres (3 mm is 0.003)", SpecWarning, stacklevel=3)
+
+
+def _check_objective(objective: ObjectiveSpec) -> None:
+    """Weights only for a weighted sum, of known terms, not negative and not all zero; bounds of
+    known terms other than the one lowered, positive."""
+    kind = objective.kind
+    if objective.weights is not None and kind is not ObjectiveKind.WEIGHTED:
+        raise SpecError("objective.weights", f"are for kind: weighted only (kind is {kind.value})", "set objective.kind: weighted, or remove weights")
+    if kind is ObjectiveKind.WEIGHTED:
+        if not objective.weights:
+            raise SpecError("objective.weights", "kind weighted needs at least one weight", f"give weights of {list(OBJECTIVE_TERMS)}, e.g. {{peak: 1.0, mass: 10.0}}")
+        for term, weight in objective.weights.items():
+            if term not in OBJECTIVE_TERMS:
+                raise SpecError(f"objective.weights.{term}", "is not an objective", f"use one of {list(OBJECTIVE_TERMS)}")
+            if weight < 0:
+                raise SpecError(f"objective.weights.{term}", f"must not be negative (got {weight})", "give a weight of 0 or more")
+        if not any(weight > 0 for weight in objective.weights.values()):
+            raise SpecError("objective.weights", "are all zero", "give at least one term a positive weight")
+    for term, bound in objective.bounds.items():
+        if term not in OBJECTIVE_TERMS:
+            raise SpecError(f"objective.bounds.{term}", "is not an objective", f"use one of {list(OBJECTIVE_TERMS)}")
+        if term == kind.value:
+            raise SpecError(f"objective.bounds.{term}", f"bounds the objective being lowered (kind {kind.value})", "bound the other objectives, or lower another kind")
+        if bound <= 0:
+            raise SpecError(f"objective.bounds.{term}", f"must be positive (got {bound})", f"give an upper bound in {OBJECTIVE_UNITS[term]}")
 
 
 def _check_floating_base(base: BaseSpec) -> None:
@@ -812,8 +1021,9 @@ def _check_task(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) ->
         raise SpecError(f"{prefix}.swing_clearance", f"must be at least 0 (got {task.swing_clearance})", "give a height in m, e.g. 0.01")
     if task.swing_clearance > PLAUSIBLE_LENGTH_M:
         warnings.warn(f"{prefix}.swing_clearance = {task.swing_clearance} m looks too large: heights are in metres", SpecWarning, stacklevel=2)
-    if task.initial_pose_deg is not None and len(task.initial_pose_deg) != len(spec.links):
-        raise SpecError(f"{prefix}.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {len(spec.links)} joints", "give one angle per joint")
+    joints = len(coordinate_links(spec))
+    if task.initial_pose_deg is not None and len(task.initial_pose_deg) != joints:
+        raise SpecError(f"{prefix}.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {joints} joints", "give one angle per joint (none for a mimic joint)")
     _check_legged(spec, task, prefix, ee_names)
 
 
@@ -964,7 +1174,10 @@ def _check_fourbar(spec: Spec, act: FourBarActuatorSpec, where: str, joint_names
 
 
 def _value(spec: Spec, value: Scalar) -> float:
-    return spec.parameters[value].value if isinstance(value, str) else float(value)
+    if isinstance(value, str):
+        sign, name, constant = parameter_reference(value, spec.parameters)
+        return sign * spec.parameters[name].value + constant
+    return float(value)
 
 
 def _norm(v) -> float:

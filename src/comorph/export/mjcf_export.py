@@ -1,4 +1,4 @@
-"""MJCF (MuJoCo) of one design: nested bodies with explicit inertia, box geoms, hinge joints, actuators.
+"""MJCF (MuJoCo) of one design: nested bodies with explicit inertia, box geoms, hinge and slide joints, actuators.
 
 - Each link is a body at its joint origin, turned by the joint's fixed rotation (`quat`), with an explicit
   `<inertial>` (mass, centre of mass, full inertia about it: box plus payloads) and a box geom.
@@ -10,7 +10,7 @@
 - A floating base is a body with a `<freejoint>`: MuJoCo's qpos is (x, y, z, quaternion w x y z),
   its qvel the linear velocity of the base origin in world and the angular velocity in base axes
   (comorph.export.mujoco_state maps comorph's x, y, z, yaw, pitch, roll onto these).
-- A rotary actuator is a `<motor>` on its joint. A linear actuator is a spatial tendon between two
+- A rotary actuator is a `<motor>` on its hinge, a prismatic joint's motor a `<motor>` on its slide joint (a force). A linear actuator is a spatial tendon between two
   sites at its attachment points with a `<motor>` on the tendon (gear 1): MuJoCo's tendon length is
   the distance between the sites, its moment arm d(length)/dq is comorph's moment-arm column, and
   a positive control force acts along +d(length), i.e. extends the actuator, as comorph's positive
@@ -28,6 +28,7 @@
   and the constraint is made stiff (time constant two physics steps, impedance 0.9999): the loop
   then stays closed to about 1 micrometre. The armature's torque, I * (crank or coupler angular
   acceleration), is about 1e-4 of the servo torques of the bundled arm.
+- A folded mimic joint is a joint of its own held at offset + multiplier * its master by an equality `<joint>`.
 - End effectors are sites named `end_effector_<name>`.
 - Visual meshes (a spec's `visual`, e.g. from an imported URDF), when asked for (`write_mjcf`
   does; the physics replay does not need them): a mesh asset per file (absolute path; a DAE,
@@ -141,10 +142,14 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
         _append_meshes(body, meshes.get(base.name, []))
         _append_contents(body, base.name, bodies, sites, feet, meshes)
     fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
-    if fourbars:
+    mimics = [link for link in bodies.links if link.joint_mimic is not None]
+    if fourbars or mimics:
         equality = ET.SubElement(root, "equality")
         # Stiff: a time constant of two physics steps (the smallest MuJoCo keeps stable), impedance near 1.
         stiff = {"solref": vector([2 * timestep, 1.0]), "solimp": "0.9999 0.9999 0.001 0.5 2"}
+        for link in mimics:  # q_mimic = offset + multiplier * q_master, held as stiffly as a four-bar's loop
+            master, multiplier, offset = link.joint_mimic
+            ET.SubElement(equality, "joint", {"name": f"{link.joint_name}_mimic", "joint1": link.joint_name, "joint2": master, "polycoef": vector([offset, multiplier, 0.0, 0.0, 0.0]), **stiff})
         for act in fourbars:
             tip, rocker = loop_sites(act.name)
             ET.SubElement(equality, "connect", {"name": f"{act.name}_loop", "site1": tip, "site2": rocker, **stiff})
@@ -269,7 +274,9 @@ def _append_bar(body: ET.Element, joint: str, axis: np.ndarray, tip: np.ndarray,
 def _append_body(parent: ET.Element, link: LinkBody, bodies: DesignBodies, sites: dict, feet: list[str], meshes: dict) -> None:
     body = ET.SubElement(parent, "body", {"name": link.name, "pos": vector(link.joint_origin), "quat": vector(rotation_quaternion(link.joint_rotation))})
     _append_inertial(body, link.mass, link.com, link.inertia_com)
-    ET.SubElement(body, "joint", {"name": link.joint_name, "type": "hinge", "axis": vector(link.joint_axis), "range": vector([link.joint_lower, link.joint_upper])})
+    # A folded mimic's own range is no bound of comorph's motion (its master's is): no MuJoCo limit on it.
+    limits = {} if link.joint_mimic is not None else {"range": vector([link.joint_lower, link.joint_upper])}
+    ET.SubElement(body, "joint", {"name": link.joint_name, "type": "slide" if link.joint_type == "prismatic" else "hinge", "axis": vector(link.joint_axis), **limits})
     ET.SubElement(body, "geom", {"type": "box", "pos": vector([link.length / 2, 0.0, 0.0]), "size": vector([link.length / 2, link.width / 2, link.height / 2]), **_box_group(meshes.get(link.name))})
     _append_meshes(body, meshes.get(link.name, []))
     _append_contents(body, link.name, bodies, sites, feet, meshes)

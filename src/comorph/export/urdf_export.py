@@ -1,8 +1,8 @@
-"""URDF of one design: box links with their exact inertia, revolute joints with limits, actuators.
+"""URDF of one design: box links with their exact inertia, revolute and prismatic joints with limits, actuators.
 
 Link frames are comorph's: the joint origin in the parent frame, turned by the joint's fixed
 `rpy_deg` (URDF's own `<origin rpy>` convention); the inertial block is the box plus the payloads that link holds, about
-their common centre of mass. A rotary actuator becomes a standard `<transmission>`. URDF has
+their common centre of mass. A rotary actuator, and a prismatic joint's motor, becomes a standard `<transmission>`. URDF has
 no element for a linear actuator between two links, so each is written as a
 `<comorph:linear_actuator>` block (namespace `urn:comorph`) that URDF parsers ignore, and so
 is the gravity vector (`<comorph:gravity>`), which URDF cannot carry either.
@@ -16,6 +16,9 @@ is how it says so (Pinocchio: `buildModelFromXML(text, pin.JointModelFreeFlyer()
 
 A link with visual meshes (a spec's `visual`, e.g. from an imported URDF) has them as its
 `<visual>` elements (absolute file paths), in place of its box; the box stays its `<collision>`.
+
+A folded mimic joint is an ordinary joint with URDF's `<mimic joint multiplier offset>`; its own
+entry of `ratings` is the master's (comorph gives it no coordinate).
 """
 
 from __future__ import annotations
@@ -29,8 +32,8 @@ import numpy as np
 from comorph.export.design_bodies import (
     DesignBodies,
     FourBarBody,
+    JointMotorBody,
     LinearActuatorBody,
-    RotaryActuatorBody,
     design_bodies,
 )
 from comorph.export.visuals import PlacedMesh, placed_meshes
@@ -43,7 +46,7 @@ COMORPH_NAMESPACE = "urn:comorph"
 
 @dataclass(frozen=True)
 class JointRatings:
-    """URDF's required `<limit effort velocity>` per joint (N·m, rad/s), in robot joint order."""
+    """URDF's required `<limit effort velocity>` per joint (N·m, rad/s; N, m/s on a prismatic joint), in robot joint order."""
 
     effort: np.ndarray
     velocity: np.ndarray
@@ -96,13 +99,17 @@ def urdf_text(robot: Robot, design: np.ndarray, ratings: JointRatings | None = N
         _append_inertial(element, link.mass, link.com, link.inertia_com)
         _append_box(element, [link.length / 2, 0.0, 0.0], [link.length, link.width, link.height], meshes.get(link.name, []))
     for i, link in enumerate(bodies.links):
-        joint = ET.SubElement(root, "joint", {"name": link.joint_name, "type": "revolute"})
+        joint = ET.SubElement(root, "joint", {"name": link.joint_name, "type": link.joint_type})
         ET.SubElement(joint, "parent", {"link": link.parent})
         ET.SubElement(joint, "child", {"link": link.name})
         ET.SubElement(joint, "origin", {"xyz": vector(link.joint_origin), "rpy": vector(link.joint_rpy)})
         ET.SubElement(joint, "axis", {"xyz": vector(link.joint_axis)})
-        effort = 0.0 if ratings is None else ratings.effort[i]
-        velocity = 0.0 if ratings is None else ratings.velocity[i]
+        if link.joint_mimic is not None:
+            master, multiplier, offset = link.joint_mimic
+            ET.SubElement(joint, "mimic", {"joint": master, "multiplier": number(multiplier), "offset": number(offset)})
+        k = robot.link_coordinate[i] - robot.n_base  # ratings are per joint coordinate: a mimic's are its master's
+        effort = 0.0 if ratings is None else ratings.effort[k]
+        velocity = 0.0 if ratings is None else ratings.velocity[k]
         limits = {"lower": number(link.joint_lower), "upper": number(link.joint_upper), "effort": number(effort), "velocity": number(velocity)}
         ET.SubElement(joint, "limit", limits)
     _append_actuators(root, bodies)
@@ -141,7 +148,7 @@ def _append_actuators(root: ET.Element, bodies: DesignBodies) -> None:
     linear = [a for a in bodies.actuators if isinstance(a, LinearActuatorBody)]
     fourbars = [a for a in bodies.actuators if isinstance(a, FourBarBody)]
     for act in bodies.actuators:
-        if not isinstance(act, RotaryActuatorBody):
+        if not isinstance(act, JointMotorBody):
             continue
         transmission = ET.SubElement(root, "transmission", {"name": f"{act.name}_transmission"})
         ET.SubElement(transmission, "type").text = "transmission_interface/SimpleTransmission"

@@ -1,21 +1,24 @@
 """A comorph spec from a URDF and a small YAML overlay (`comorph import-urdf ROBOT.urdf OVERLAY.yaml`).
 
-The URDF gives the tree: revolute and continuous joints (origin, rpy, axis, limits) and each
-link's inertia. A joint's `<limit velocity>` (rad/s) becomes its `velocity_limit_deg_s`, and its
-`<limit effort>` (N m) the `torque_limit` of the rotary actuator on it; 0 (what comorph's own
-exporter writes when it has no rating) means no limit. Fixed joints are merged: the child's
+The URDF gives the tree: revolute, continuous and prismatic joints (origin, rpy, axis, limits)
+and each link's inertia. A joint's `<limit velocity>` (rad/s) becomes its `velocity_limit_deg_s`,
+and its `<limit effort>` (N m) the `torque_limit` of the rotary actuator on it; a prismatic
+joint's (m/s, N) its `velocity_limit` and the `max_force` of the linear motor along it. 0 (what
+comorph's own exporter writes when it has no rating) means no limit. Fixed joints are merged: the child's
 inertia joins its parent's and anything below it hangs off the parent with the fixed transform
 composed in. The overlay says what the URDF cannot: which joint offsets are design parameters,
 how link inertias follow a length change, the base (fixed or floating), the actuators, end
 effectors, payloads and the task.
 
-Joints held fixed (`_Builder._held_positions`). comorph has no prismatic joint, so each is held
-at a position (0 clamped into its limits, or the overlay's `prismatic:` value) and merged like a
-fixed joint with its slide composed into its origin; a `<mimic>` joint is held where it is with
-its joint at 0 (or where that joint is held) unless the overlay says `mimic: free`, which lets
-it move on its own (as Pinocchio reads a URDF by default). A fixed joint's `<mimic>` and a
-`<transmission>` on a fixed joint are ignored. Each such choice is a one-line note
-(`Imported.notes`), which the CLI prints.
+Joints that move, and joints held fixed (`_Builder._held_positions`). A prismatic joint moves,
+on a linear motor along it, unless the overlay's `prismatic:` holds it (at 0 clamped into its
+limits, or at a position), when it is merged like a fixed joint with its slide composed into its
+origin. A `<mimic>` joint is folded onto its joint by default (`mimic: folded`: it moves with it,
+without a coordinate of its own; `_Builder._folded_mimics`), held where it is with its joint at 0
+(or where that joint is held) with `mimic: fixed`, or moves on its own with `mimic: free` (as
+Pinocchio reads a URDF by default). A fixed joint's `<mimic>` and a `<transmission>` on a fixed,
+held or folded joint are ignored. Each such choice is a one-line note (`Imported.notes`), which
+the CLI prints.
 
 Link frames. comorph draws a link as a box along its local x axis, from its joint to
 x = length, and stretches an inertia along x (`inertia_scaling: box`). So each moving link's
@@ -26,10 +29,12 @@ mass. The turn is exact — joint origins, rpy, axes, inertias, meshes and the o
 (given in the URDF link frames) are re-expressed in it — so the dynamics in joint space are the
 URDF's; only the drawn boxes are approximate (width and height from the box with the same
 inertia). Design parameters are lengths: the magnitude of one component of a joint's origin,
-with the URDF's sign kept; the parent link's `length` is that parameter. When the joint is a
-fixed one (a foot, a flange), whatever lies beyond it moves with the length: its mass becomes a
-point mass at the link's end (its rotational inertia, the same about every point, stays in the
-link's), and points, joints and meshes on it are placed from the link's end.
+with the URDF's sign kept (a parameter along a negative axis of its link's comorph frame, or of
+the base's, enters the spec negated: `-name`); the parent link's `length` is that parameter. When
+the joint is a fixed one (a foot, a flange), whatever lies beyond it moves with the length: its
+mass becomes a point mass at the link's end (its rotational inertia, the same about every point,
+stays in the link's), and points, joints and meshes on it are placed from the link's end. On the
+base, which has no end, they are placed at `name + c` along the parameter's axis instead.
 
 Visual meshes (model/urdf_visuals.py) go into the spec's `visual` entries of the link they are
 merged into, placed in its comorph frame.
@@ -200,7 +205,7 @@ def _read_link(element: ET.Element, name: str, path: Path, notes: list[str]) -> 
     return UrdfLink(name, mass, xyz, R @ tensor @ R.T, visuals)  # URDF's inertia is in the inertial frame
 
 
-MOVING_TYPES = ("revolute", "continuous", "prismatic")  # prismatic joints are held fixed (see _Builder.hold)
+MOVING_TYPES = ("revolute", "continuous", "prismatic")
 
 
 def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str]) -> UrdfJoint:
@@ -208,7 +213,7 @@ def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str
     where = f"joint '{name}'"
     kind = element.get("type")
     if kind not in (*MOVING_TYPES, "fixed"):
-        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute and continuous joints, holds prismatic ones at a position and merges fixed ones); make it revolute, continuous, prismatic or fixed")
+        raise UrdfError(f"{where}: type '{kind}' is not supported (comorph models revolute, continuous and prismatic joints and merges fixed ones); make it revolute, continuous, prismatic or fixed")
     mimic = None
     mimic_element = element.find("mimic")
     if mimic_element is not None and kind != "fixed":  # a fixed joint's <mimic> cannot move it: ignored
@@ -238,9 +243,9 @@ def _read_joint(element: ET.Element, links: dict[str, UrdfLink], notes: list[str
         given_lower = float(_numbers(limit, "lower", 1, [0.0], where)[0])
         given_upper = float(_numbers(limit, "upper", 1, [0.0], where)[0])
         if given_lower == given_upper == 0.0:  # absent, or written as 0 and 0: a joint that cannot move, so the author meant none
-            unit = "rad" if kind == "revolute" else "m"
-            said = "gives neither lower nor upper" if limit.get("lower") is None and limit.get("upper") is None else "gives lower and upper as 0"
-            notes.append(f"{where}: <limit> {said}; read as unlimited" + (" (-180 to 180 degrees)" if kind == "revolute" else "") + f" (give lower < upper in {unit} to bound it)")
+            if kind == "revolute":  # a prismatic joint without a range is held at 0, with its own note (_Builder._held_positions)
+                said = "gives neither lower nor upper" if limit.get("lower") is None and limit.get("upper") is None else "gives lower and upper as 0"
+                notes.append(f"{where}: <limit> {said}; read as unlimited (-180 to 180 degrees) (give lower < upper in rad to bound it)")
         else:
             lower, upper = given_lower, given_upper
             if not lower < upper:
@@ -291,8 +296,12 @@ class Overlay(_Strict):
     design: dict[str, DesignEntry] = {}
     parameters: dict[str, ParameterSpec] = {}  # more parameters, e.g. for attachment points
     inertia_scaling: Literal["kept", "box"] | dict[str, Literal["kept", "box"]] = "kept"
-    prismatic: dict[str, float] = {}  # m: where a prismatic joint is held fixed (default: 0 clamped into its limits)
-    mimic: Literal["fixed", "free"] = "fixed"  # a <mimic> joint held where it follows its joint's zero (or held) position, or moving on its own
+    # Prismatic joints move, driven by a linear motor along them (default), or are held fixed: all
+    # of them (`held`: at 0 clamped into their limits), or per joint ({name: position in m, or held, or actuated}).
+    prismatic: Literal["actuated", "held"] | dict[str, float | Literal["actuated", "held"]] = "actuated"
+    # A <mimic> joint: moving with its joint without a coordinate of its own (folded), held where it
+    # is with its joint at 0 (or where that joint is held) (fixed), or moving on its own (free).
+    mimic: Literal["folded", "fixed", "free"] = "folded"
     rotary: Literal["all", "none"] | list[str] | None = None
     actuators: list[dict] | None = None
     actuator_groups: dict[str, list[str]] = {}
@@ -399,6 +408,7 @@ class _Builder:
         self.urdf, self.overlay, self.overlay_dir, self.out_dir = urdf, overlay, overlay_dir, out_dir
         self.notes: list[str] = list(urdf.notes)
         self.held = self._held_positions()  # joint -> position (rad or m) it is held fixed at
+        self.folded = self._folded_mimics()  # joint -> (master, multiplier, offset): moves with a joint that has a coordinate
         self.joints = [self._as_fixed(j, self.held[j.name]) if j.name in self.held else j for j in urdf.joints]
         children = {j.child for j in self.joints}
         roots = [name for name in urdf.links if name not in children]
@@ -422,17 +432,24 @@ class _Builder:
             raise UrdfError(f"link '{stray[0]}': is not connected to the root link '{self.root}' (its joints form a loop); connect the links into one tree")
         if not self.moving:
             has = f"its {len(urdf.joints)} <joint> elements are all fixed or held fixed" if urdf.joints else "it has no <joint>"
-            raise UrdfError(f"robot '{urdf.name}': {has}; comorph needs at least one revolute or continuous joint")
+            raise UrdfError(f"robot '{urdf.name}': {has}; comorph needs at least one moving joint (revolute, continuous or prismatic)")
 
     # -- joints held fixed: prismatic joints, and <mimic> joints unless the overlay frees them --
 
+    def _prismatic_choice(self, joint: UrdfJoint) -> float | str:
+        """'actuated', or the position (m) where the overlay holds this prismatic joint."""
+        choice = self.overlay.prismatic if isinstance(self.overlay.prismatic, str) else self.overlay.prismatic.get(joint.name, "actuated")
+        if choice == "held":
+            return float(np.clip(0.0, joint.lower, joint.upper))
+        return choice
+
     def _held_positions(self) -> dict[str, float]:
         joints = {j.name: j for j in self.urdf.joints}
-        for name, value in self.overlay.prismatic.items():
+        for name, value in ({} if isinstance(self.overlay.prismatic, str) else self.overlay.prismatic).items():
             joint = joints.get(name)
             if joint is None or joint.type != "prismatic":
                 raise SpecError(f"overlay.prismatic.{name}", "names no prismatic joint of the URDF", f"use one of {[j.name for j in self.urdf.joints if j.type == 'prismatic']}")
-            if not joint.lower <= value <= joint.upper:
+            if not isinstance(value, str) and not joint.lower <= value <= joint.upper:
                 raise SpecError(f"overlay.prismatic.{name}", f"{value} m is outside the joint's <limit> [{joint.lower:g}, {joint.upper:g}] m", "give a position within its limits")
         held: dict[str, float] = {}
 
@@ -444,19 +461,29 @@ class _Builder:
                 raise UrdfError(f"joint '{joint.name}': its <mimic> joints follow each other in a loop ({' -> '.join(chain)}); make one of them independent")
             where = f"joint '{joint.name}'"
             unit = "m" if joint.type == "prismatic" else "rad"
-            if joint.name in self.overlay.prismatic:
-                value = float(self.overlay.prismatic[joint.name])
+            choice = self._prismatic_choice(joint) if joint.type == "prismatic" else "actuated"
+            if joint.type == "prismatic" and not np.isfinite(joint.upper - joint.lower) and choice == "actuated":
+                value = 0.0  # a slide without a range: held where the URDF draws it
+                note = f"{where}: prismatic with no <limit> range (lower and upper 0), held fixed at 0 m; give lower < upper in m to let it move"
+            elif choice != "actuated":
+                value = float(choice)
                 note = f"{where}: prismatic, held fixed at {value:g} m (overlay.prismatic)"
-            elif joint.mimic is not None and (joint.type == "prismatic" or self.overlay.mimic == "fixed"):
+            elif joint.mimic is not None and self.overlay.mimic == "folded":
+                master_name = joint.mimic[0]
+                if master_name not in joints:
+                    raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; name one of the URDF's <joint> elements, or let it move on its own with mimic: free in the overlay")
+                master = position(joints[master_name], (*chain, joint.name))
+                if master is None and joints[master_name].type != "fixed":  # it moves with its master: folded (see _Builder._folded_mimics)
+                    return None
+                value = joint.mimic[1] * (0.0 if master is None else master) + joint.mimic[2]
+                note = f"{where}: <mimic> of '{master_name}', which is {'fixed' if master is None else 'held fixed'}, so held fixed at {value:g} {unit}"
+            elif joint.mimic is not None and self.overlay.mimic == "fixed":
                 master_name, multiplier, offset = joint.mimic
                 if master_name not in joints:
                     raise UrdfError(f"{where}: <mimic joint=\"{master_name}\"> names an unknown joint; name one of the URDF's <joint> elements, or let it move on its own with mimic: free in the overlay")
                 master = position(joints[master_name], (*chain, joint.name))
                 value = multiplier * (0.0 if master is None else master) + offset
-                note = f"{where}: <mimic> of '{master_name}', held fixed at {value:g} {unit} (where it is with '{master_name}' at {0.0 if master is None else master:g})" + ("" if joint.type == "prismatic" else "; overlay mimic: free lets it move on its own")
-            elif joint.type == "prismatic":
-                value = float(np.clip(0.0, joint.lower, joint.upper))
-                note = f"{where}: prismatic, held fixed at {value:g} m (0 within its limits; comorph has no prismatic joint; overlay.prismatic.{joint.name} sets the position)"
+                note = f"{where}: <mimic> of '{master_name}', held fixed at {value:g} {unit} (where it is with '{master_name}' at {0.0 if master is None else master:g}); overlay mimic: free lets it move on its own"
             else:
                 if joint.mimic is not None:
                     self.notes.append(f"{where}: <mimic> of '{joint.mimic[0]}' dropped (overlay mimic: free): it moves on its own")
@@ -469,6 +496,26 @@ class _Builder:
             if joint.type != "fixed":
                 position(joint, ())
         return held
+
+    def _folded_mimics(self) -> dict[str, tuple[str, float, float]]:
+        """The <mimic> joints that move with their joint (overlay mimic: folded), each on the first
+        joint up its chain that is no mimic itself: q = m2 (m1 q0 + o1) + o2 composes."""
+        if self.overlay.mimic != "folded":
+            return {}
+        joints = {j.name: j for j in self.urdf.joints}
+        folded = {}
+        for joint in self.urdf.joints:
+            if joint.type == "fixed" or joint.mimic is None or joint.name in self.held:
+                continue
+            master, multiplier, offset = joint.mimic
+            while joints[master].mimic is not None:  # a chain ends at an independent joint (loops were refused)
+                upper, m, o = joints[master].mimic
+                master, multiplier, offset = upper, multiplier * m, multiplier * o + offset
+            if joints[master].type != joint.type and "prismatic" in (joints[master].type, joint.type):
+                raise UrdfError(f"joint '{joint.name}': <mimic joint=\"{joint.mimic[0]}\"> couples a {joint.type} joint to a {joints[master].type} one; comorph folds a mimic only onto a joint of its kind: use mimic: fixed or free in the overlay")
+            folded[joint.name] = (master, float(multiplier), float(offset))
+            self.notes.append(f"joint '{joint.name}': <mimic> of '{joint.mimic[0]}', folded: it moves as {multiplier:g} * '{master}' + {offset:g}, its force carried by '{master}' (overlay mimic: folded)")
+        return folded
 
     @staticmethod
     def _as_fixed(joint: UrdfJoint, value: float) -> UrdfJoint:
@@ -520,8 +567,6 @@ class _Builder:
                 host = self.host_of[joint.parent][0]
                 if host != joint.parent:
                     raise SpecError(f"{where}.joint", f"joint '{joint_name}' hangs off link '{joint.parent}', which a fixed joint merges into '{host}'", f"parameterise a joint on '{host}' itself (the fixed joint that carries '{joint.parent}')")
-                if joint.type == "fixed" and host == self.root:
-                    raise SpecError(f"{where}.joint", f"'{joint_name}' fixes link '{joint.child}' to the base link '{host}', which has no length", "parameterise a joint on a moving link (a fixed joint's offset becomes that link's length)")
                 value = joint.xyz[axis]
                 if abs(value) < 1e-9:
                     raise SpecError(f"{where}.axis", f"joint '{joint_name}' has no {entry.axis} offset in the URDF (a length parameter scales a non-zero offset)", "pick the axis along the link")
@@ -582,13 +627,21 @@ class _Builder:
     def tip_links(self, host: str) -> set[str]:
         return {link for link, (h, _, _) in self.host_of.items() if h == host and self.beyond_tip(link)}
 
-    def placed(self, link: str, local: np.ndarray) -> tuple[str, list[float]]:
+    def placed(self, link: str, local: np.ndarray) -> tuple[str, list]:
         """(anchor, offset) of a point at `local` in its host's comorph frame: from the host's end
-        when `link` lies beyond its length's fixed joint, else from its start."""
+        when `link` lies beyond its length's fixed joint, else from its start. The base has no end:
+        a point beyond the fixed joint that a base parameter places (a sensor mount) takes that
+        parameter, with the offset's sign, plus its distance from the joint, in the one coordinate."""
         host = self.host_of[link][0]
-        if self.beyond_tip(link):
-            return "end", _floats(local - np.array([self.parameters[self.tip[host].parameter]["value"], 0.0, 0.0]))
-        return "start", _floats(local)
+        if not self.beyond_tip(link):
+            return "start", _floats(local)
+        length = self.tip[host]
+        value = self.parameters[length.parameter]["value"]
+        if host != self.root:
+            return "end", _floats(local - np.array([value, 0.0, 0.0]))
+        offset: list = _floats(local)
+        offset[length.axis] = _offset_text(length.sign, length.parameter, float(local[length.axis] - length.sign * value))
+        return "start", offset
 
     # -- points given in URDF link frames --
 
@@ -617,9 +670,7 @@ class _Builder:
             for k in range(3):  # F is a signed permutation: comorph axis k is +-URDF axis i
                 i = int(np.argmax(np.abs(F[:, k])))
                 value, sign = offset[i], F[i, k]
-                if isinstance(value, str) and sign < 0:
-                    raise SpecError(f"{where}.offset[{i}]", f"parameter '{value}' lies along -{AXES[k]} of link '{host}''s comorph frame, so it would change sign", "give this coordinate as a number, or make the offset of a fixed joint to this point a design: entry")
-                converted[k] = value if isinstance(value, str) else float(sign * value)
+                converted[k] = (value if sign > 0 else _negated(value)) if isinstance(value, str) else float(sign * value)  # along -x of the comorph frame: the parameter negated
         entry["link"] = self.base_name if host == self.root else host
         entry["anchor"] = anchor
         entry["offset"] = converted
@@ -667,18 +718,23 @@ class _Builder:
             mass, com, _ = self.hosts[host].com_and_inertia(self.tip_links(host))
             if mass > 0:
                 child = self.fixed[length.joint].child
-                payloads.append({"name": f"{child}_mass", "link": host, "anchor": "end", "offset": _floats(com - np.array([self.parameters[length.parameter]["value"], 0.0, 0.0])), "mass": float(mass)})
+                anchor, offset = self.placed(child, com)
+                payloads.append({"name": f"{child}_mass", "link": self.base_name if host == self.root else host, "anchor": anchor, "offset": offset, "mass": float(mass)})
         return payloads
 
-    def _body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
-        """Mass, com and inertia (comorph frame) of a host's body: everything merged into it,
-        except that the mass beyond its length's fixed joint is a payload (see _tip_payloads)."""
+    def _own_body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, com and inertia (comorph frame) of everything merged into a host, except the mass
+        beyond its length's fixed joint, which is a payload (see _tip_payloads): only that mass's
+        rotational inertia, the same about every point, stays here."""
         if host not in self.tip:
-            mass, com, inertia = self.hosts[host].com_and_inertia()
-        else:
-            beyond = self.tip_links(host)
-            mass, com, inertia = self.hosts[host].com_and_inertia({link.name for link, _, _ in self.hosts[host].parts} - beyond)
-            inertia = inertia + self.hosts[host].com_and_inertia(beyond)[2]
+            return self.hosts[host].com_and_inertia()
+        beyond = self.tip_links(host)
+        mass, com, inertia = self.hosts[host].com_and_inertia({link.name for link, _, _ in self.hosts[host].parts} - beyond)
+        return mass, com, inertia + self.hosts[host].com_and_inertia(beyond)[2]
+
+    def _body(self, host: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, com and inertia (comorph frame) of a moving host's body (_own_body), checked."""
+        mass, com, inertia = self._own_body(host)
         merged = [link.name for link, _, _ in self.hosts[host].parts if link.name != host]
         where = f"link '{host}'" + (f" (with {', '.join(repr(m) for m in merged[:4])}{' and more' if len(merged) > 4 else ''} fixed to it)" if merged else "")
         inertia = np.where(np.abs(inertia) < INERTIA_ROUNDING, 0.0, inertia)  # the rounding of merging point masses
@@ -704,10 +760,9 @@ class _Builder:
         if joint.name in by_joint:
             length = by_joint[joint.name]
             k = int(np.argmax(np.abs(F_parent[length.axis, :])))  # the comorph axis along URDF axis `axis`
-            if F_parent[length.axis, k] * length.sign < 0:
-                frame_of = "the base, whose frame is the world's" if parent_host == self.root else f"link '{parent_host}', whose frame another parameter of it sets"
-                raise SpecError(f"overlay.design.{length.parameter}", f"joint '{joint.name}''s <origin xyz> runs along -{AXES[k]} of {frame_of}, and a spec parameter cannot enter with a minus sign", "parameterise offsets of one link that point the same way (on the base: along +x, +y or +z)")
-            offset[k] = length.parameter
+            # Along -x, -y or -z of the parent's frame (the base's is the world's; a link's frame another
+            # parameter of it may set): the parameter enters negated.
+            offset[k] = length.parameter if F_parent[length.axis, k] * length.sign > 0 else _negated(length.parameter)
         rotation = F_parent.T @ R @ F
         mode = scaling if isinstance(scaling, str) else scaling.get(link, "kept")
         size = _drawn_size(mass, inertia)
@@ -720,9 +775,8 @@ class _Builder:
                 "anchor": anchor,
                 "offset": offset,
                 "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation))),
-                "lower_deg": round(float(np.rad2deg(joint.lower)), 10),
-                "upper_deg": round(float(np.rad2deg(joint.upper)), 10),
-                **({} if joint.velocity is None else {"velocity_limit_deg_s": float(np.rad2deg(joint.velocity))}),
+                **_joint_limits(joint),
+                **({} if joint.name not in self.folded else {"mimic": dict(zip(("joint", "multiplier", "offset"), self.folded[joint.name]))}),
             },
             "length": lengths[link],
             "width": size[1],
@@ -745,7 +799,11 @@ class _Builder:
         visuals = []
         for link, R, p in self.hosts[host].parts:
             for visual in link.visuals:
-                anchor, offset = self.placed(link.name, F.T @ (R @ visual.position + p))
+                local = F.T @ (R @ visual.position + p)
+                anchor, offset = self.placed(link.name, local)
+                if any(isinstance(v, str) for v in offset):  # a mesh's offset is numbers: beyond a base parameter it stays where the URDF puts it
+                    anchor, offset = "start", _floats(local)
+                    self.notes.append(f"link '{link.name}': its mesh is drawn where the URDF puts it, not moved with design parameter '{self.tip[host].parameter}' (meshes on the base take fixed offsets)")
                 rotation = F.T @ R @ visual.rotation
                 visuals.append({"mesh": str(visual.mesh), "scale": _floats(visual.scale), "anchor": anchor, "offset": offset, "rpy_deg": _floats(np.rad2deg(rotation_rpy(rotation)))})
         return visuals
@@ -761,7 +819,9 @@ class _Builder:
         host = self.hosts[self.root]
         if host.mass <= 0:
             raise UrdfError(f"link '{self.root}': a floating base needs the root link's mass; add an <inertial> to it")
-        mass, com, inertia = host.com_and_inertia()
+        mass, com, inertia = self._own_body(self.root)
+        if mass <= 0:
+            raise UrdfError(f"link '{self.root}': has all of its mass beyond fixed joint '{self.tip[self.root].joint}', whose offset is a design parameter; a floating base needs a mass of its own: parameterise another joint")
         size = _drawn_size(mass, inertia)
         entry.update(
             length=size[0], width=size[1], height=size[2], mass=float(mass), com=_floats(com), inertia=_inertia_entries(inertia),
@@ -771,12 +831,12 @@ class _Builder:
 
     def _actuators(self) -> list[dict]:
         overlay, urdf = self.overlay, self.urdf
-        joints = [j.name for j in self.moving]
+        joints = [j.name for j in self.moving if j.name not in self.folded]  # a folded mimic is driven through its master
         transmissions: list[tuple[str, str]] = []
         motors = [motor for _, motor, joint in urdf.transmission_joints if joint in joints]
         for name, motor, joint in urdf.transmission_joints:
             if joint not in joints:
-                why = "is held fixed" if joint in self.held else "is fixed" if joint in self.fixed else "is not a joint of the URDF"
+                why = "is held fixed" if joint in self.held else "is fixed" if joint in self.fixed else f"moves with '{self.folded[joint][0]}' (a folded mimic)" if joint in self.folded else "is not a joint of the URDF"
                 self.notes.append(f"transmission '{name}': joint '{joint}' {why}; transmission ignored")
             elif motors.count(motor) > 1:  # one motor through a coupling comorph does not model: a servo per joint
                 transmissions.append((f"{joint}_motor", joint))
@@ -792,29 +852,31 @@ class _Builder:
             rotary = []
         else:
             rotary = [(f"{j}_motor", j) for j in overlay.rotary]
-        efforts = {j.name: j.effort for j in self.moving}
+        moving = {j.name: j for j in self.moving}
         actuators = []
         for k, (name, joint) in enumerate(rotary):
             if joint not in joints:
-                raise SpecError(f"overlay.rotary[{k}]", f"unknown joint '{joint}'", f"use revolute or continuous joints of the URDF: {joints}")
-            actuators.append({"type": "rotary", "name": name, "joint": joint, **_torque_limit(efforts[joint])})
+                raise SpecError(f"overlay.rotary[{k}]", f"unknown joint '{joint}'", f"use moving joints of the URDF: {joints}")
+            actuators.append(_joint_motor(name, moving[joint]))
         listed = overlay.actuators if overlay.actuators is not None else urdf.linear_actuators
         source = "overlay.actuators" if overlay.actuators is not None else "comorph:linear_actuator"
         for k, act in enumerate(listed):
             where = f"{source}[{k}]"
             act = dict(act)
             kind = act.get("type")
-            if kind == "rotary":
+            if kind in ("rotary", "prismatic"):
                 if act.get("joint") not in joints:
-                    raise SpecError(f"{where}.joint", f"unknown joint '{act.get('joint')}'", f"use revolute or continuous joints of the URDF: {joints}")
-                act = {**_torque_limit(efforts[act["joint"]]), **act}  # the overlay's own torque_limit wins
+                    raise SpecError(f"{where}.joint", f"unknown joint '{act.get('joint')}'", f"use moving joints of the URDF: {joints}")
+                motor = _joint_motor(act["name"], moving[act["joint"]])
+                if motor["type"] == kind:  # the URDF's effort as its rating (a wrong kind is the spec check's one line)
+                    act = {**motor, **act}  # the overlay's own torque_limit or max_force wins
             elif kind == "linear":
                 for end in ("attach_from", "attach_to"):
                     if end not in act:
                         raise SpecError(f"{where}.{end}", "is missing", "give {link, offset} in the URDF link's frame")
                     act[end] = self.point(act[end], f"{where}.{end}")
             else:
-                raise SpecError(f"{where}.type", f"'{kind}' is not one of ['rotary', 'linear']", "an overlay takes rotary and linear actuators")
+                raise SpecError(f"{where}.type", f"'{kind}' is not one of ['rotary', 'prismatic', 'linear']", "an overlay takes rotary, prismatic and linear actuators")
             actuators.append(act)
         return actuators
 
@@ -828,6 +890,26 @@ class _Builder:
         return task
 
 
+def _joint_limits(joint: UrdfJoint) -> dict:
+    """The spec's type and limits of a moving joint: a prismatic one's in m and m/s, a revolute or
+    continuous one's in degrees (URDF: rad, rad/s)."""
+    if joint.type == "prismatic":
+        return {"type": "prismatic", "lower": float(joint.lower), "upper": float(joint.upper), **({} if joint.velocity is None else {"velocity_limit": float(joint.velocity)})}
+    return {
+        "lower_deg": round(float(np.rad2deg(joint.lower)), 10),
+        "upper_deg": round(float(np.rad2deg(joint.upper)), 10),
+        **({} if joint.velocity is None else {"velocity_limit_deg_s": float(np.rad2deg(joint.velocity))}),
+    }
+
+
+def _joint_motor(name: str, joint: UrdfJoint) -> dict:
+    """The actuator on a moving joint: a servo (its <limit effort> the torque_limit, N m), or on a
+    prismatic joint a linear motor along it (its effort the max_force, N)."""
+    if joint.type == "prismatic":
+        return {"type": "prismatic", "name": name, "joint": joint.name, **({} if joint.effort is None else {"max_force": float(joint.effort)})}
+    return {"type": "rotary", "name": name, "joint": joint.name, **_torque_limit(joint.effort)}
+
+
 def _rigid(tensor: np.ndarray) -> bool:
     """Whether an inertia tensor (about the com) is a rigid body's: principal moments at least 0,
     each at most the sum of the other two (the spec's test, with its tolerances)."""
@@ -839,6 +921,19 @@ def _rigid(tensor: np.ndarray) -> bool:
 def _torque_limit(effort: float | None) -> dict:
     """A rotary actuator's torque_limit from its joint's URDF <limit effort> (none if not rated)."""
     return {} if effort is None else {"torque_limit": float(effort)}
+
+
+def _negated(name: str) -> str:
+    """A spec offset naming a parameter with the opposite sign (spec.parameter_reference)."""
+    return name[1:] if name.startswith("-") else f"-{name}"
+
+
+def _offset_text(sign: float, name: str, constant: float) -> str:
+    """sign * name + constant as a spec offset: `name`, `-name`, `name + 0.02`, `-name - 0.01`."""
+    text = name if sign > 0 else f"-{name}"
+    if constant == 0:
+        return text
+    return f"{text} {'+' if constant > 0 else '-'} {abs(constant)!r}"
 
 
 def _floats(values) -> list[float]:
