@@ -27,7 +27,7 @@ from comorph.run import Run
 from comorph.solve.edit_step import Linearization
 from comorph.solve.minimax import Minimax
 from comorph.solve.optimize import check_starting_point, point_record, take_step
-from comorph.solve.options import EditMode, IterationRecord, OptimizeOptions, OptimizeResult, StopReason, effort_text
+from comorph.solve.options import EditMode, IterationRecord, ObjectiveOptions, OptimizeOptions, OptimizeResult, StopReason, effort_text
 from comorph.solve.strategies import ParameterDriven
 
 
@@ -89,8 +89,9 @@ class EditSession:
     def __init__(self, run: Run, options: OptimizeOptions = OptimizeOptions()):
         self.run = run
         self.problem: CoDesignProblem = run.problem
-        self.options = options
-        check_starting_point(self.problem, run.x, options)
+        # "Lower the peak force" lowers the peak (the paper's objective), whatever else the spec's `objective` says.
+        self.options = options if options.objective is not None else dataclasses.replace(options, objective=ObjectiveOptions())
+        self.objective = check_starting_point(self.problem, run.x, self.options)
         self.points = [AcceptedPoint(run.x.copy(), None, None, None)]
         self.position = 0  # index of the current point; later ones are the redo stack
         self.pinned: set[str] = set()
@@ -246,7 +247,7 @@ class EditSession:
 
     def _step(self, x: np.ndarray, request, kind: EditKind, options: OptimizeOptions) -> StepReport:
         options = dataclasses.replace(self.options, mode=options.mode, parameter=options.parameter, delta=options.delta, rate=options.rate)
-        outcome = take_step(self.problem, x, request, options, self.linearization(x))
+        outcome = take_step(self.problem, x, request, options, self.objective, self.linearization(x))
         with self._lock:
             if self.x is not x:  # the point changed meanwhile (an undo): this step started elsewhere
                 return StepReport(False, request.description, "the current point changed while the step ran; ask again")
