@@ -22,6 +22,7 @@ COMMAND_MODULES: list[str] = [
     "comorph.cli.verify",
     "comorph.cli.sweep",
     "comorph.cli.view",
+    "comorph.cli.edit",
     "comorph.cli.import_urdf",
     "comorph.cli.examples",
     "comorph.cli.new",
