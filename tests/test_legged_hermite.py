@@ -90,11 +90,17 @@ def test_a_slow_balanced_walk_starts_valid_at_every_collocation_point():
 
 @pytest.mark.slow
 def test_the_restoration_qp_steps_make_a_legged_start_valid_with_the_design_held():
-    """The 90 kg linear-actuator quadruped's balanced walk misses the dynamics at a few collocation
-    points; the restoration's Newton QP steps (no IPOPT) bring it onto every constraint."""
+    """The 90 kg linear-actuator quadruped's balanced continuous walk: its initial motion now holds
+    at every collocation point (the shared-drive moment arm keeps its hip pairs apart); with the
+    curve between a few frames bent off the dynamics (knot accelerations changed, as a spline that
+    misses them would), the restoration's Newton QP steps (no IPOPT) bring it back onto every
+    constraint with the design held."""
     data = yaml.safe_load(LINEAR_SLOW.read_text())
     problem = comorph.problem_from_spec(continuous_walk(data, duration=4.0, com_margin=0.03, directory=LINEAR_SLOW.parent))
-    x0 = problem.initial_guess()
+    start = problem.initial_guess()
+    assert is_valid_start(problem, start)
+    x0 = start.copy()
+    x0[problem.layout.a_index[3:6, 6:]] += 0.5  # rad/s^2 on every leg joint of frames 3-5
     assert problem.constraint_error(x0) > 1e-3
     x = restore_by_qp_steps(problem, x0)
     assert is_valid_start(problem, x)

@@ -224,7 +224,7 @@ def test_a_study_completes_its_bad_case_fails_alone_and_a_rerun_skips_every_fini
     points = [(r["peak_final"], r["mass_final"]) if r["status"] == "done" else None for r in rows]
     assert [bool(r["pareto"]) for r in rows] == brute_force_front(points)
     csv_lines = (out / "study.csv").read_text().splitlines()
-    assert csv_lines[0].startswith("case,status,error,payloads.object.mass,task.targets.hand.6,peak_initial,peak_final,mass_initial,mass_final") and len(csv_lines) == 11
+    assert csv_lines[0].startswith("case,status,error,payloads.object.mass,task.targets.hand.6,peak_initial,peak_final,rms_initial,rms_final,work_initial,work_final,mass_initial,mass_final") and len(csv_lines) == 11
     report = (out / "study.html").read_text()
     assert report.count("<circle") == 8 and "<title>case-001" in report and "http" not in report.replace("http://www.w3.org/2000/svg", "")
 
@@ -316,4 +316,5 @@ def test_the_bundled_study_is_valid_and_is_not_taken_for_a_spec():
     study = load_study(path)
     assert len(study.cases) >= 8 and not any(case.error for case in study.cases)
     assert [case.inputs["payloads.object.mass"] for case in study.cases] == [1, 2, 3, 4, 5, 6, 7, 8]
-    assert path not in comorph.bundled_specs() and MANIPULATOR in comorph.bundled_specs()
+    bundled = [(spec.parent.name, spec.name) for spec in comorph.bundled_specs()]  # the installed copy's, in CI
+    assert ("manipulator_linear", "study.yaml") not in bundled and ("manipulator_linear", "spec.yaml") in bundled

@@ -130,13 +130,13 @@ def solve_minimax_step(
         return dx
 
     dx = qp(1.0)
-    held = np.minimum(margins, np.maximum(lin.g, 0.0))
-    if dx is None and missed and np.any(held < margins):
+    kept_margins = np.minimum(margins, np.maximum(lin.g, 0.0))  # a row inside its margin only keeps its place
+    if dx is None and missed and np.any(kept_margins < margins):
         # An answer that missed its rows, with rows that start inside their margin: those must then
         # only not get worse. Pushing them out to it can be ill-posed: with 12 points per interval
         # a swing foot is 0.08 mm up at the first collocation point after lift-off (0.1 mm asked),
         # which the curve cannot raise without changes that leave the KKT answer 2e-7 off its rows.
-        h_in = lin.g - held
+        h_in = lin.g - kept_margins
         dx = qp(1.0)
     if dx is not None:
         return EditStep(dx, 1.0, True, "full step")
