@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -34,7 +33,7 @@ from comorph.errors import ComorphError
 from comorph.record.run_directory import default_run_directory
 from comorph.view.local_origin import HOST
 from comorph.view.scene import Scene, build_scene, motion_scene
-from comorph.view.viewer import Viewer
+from comorph.view.viewer import Viewer, serve_until_interrupted
 
 GHOST, CURRENT = "start", "current"
 GHOST_OPACITY = 0.25
@@ -290,15 +289,4 @@ class EditorPage(Viewer):
 
 def serve(page: EditorPage, open_browser: bool = True, say: Callable[[str], object] = print) -> None:
     """Serve the editor until Ctrl-C, opening a browser on it unless told not to."""
-    import webbrowser
-
-    say(f"editor: {page.url} (Ctrl-C to stop)")
-    if open_browser:
-        webbrowser.open(page.url)
-    try:
-        while True:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        page.stop()
+    serve_until_interrupted(page, "editor", open_browser, say)

@@ -248,8 +248,13 @@ class Viewer:
 
 def serve(scenes: dict[str, Scene], port: int, open_browser: bool = True, say: Callable[[str], object] = print) -> None:
     """Serve the scenes on 127.0.0.1 until Ctrl-C, opening a browser on them unless told not to."""
-    viewer = Viewer(scenes, port)
-    say(f"viewer: {viewer.url} (Ctrl-C to stop)")
+    serve_until_interrupted(Viewer(scenes, port), "viewer", open_browser, say)
+
+
+def serve_until_interrupted(viewer: Viewer, label: str, open_browser: bool = True, say: Callable[[str], object] = print) -> None:
+    """Say where a started viewer (or editor) is, open a browser on it unless told not to, and keep
+    it serving until Ctrl-C; then stop it."""
+    say(f"{label}: {viewer.url} (Ctrl-C to stop)")
     if open_browser:
         webbrowser.open(viewer.url)
     try:
