@@ -63,7 +63,7 @@ SCALING_EXAMPLES = {"manipulator": ("manipulator_linear", "spec.yaml", False), "
 PARTS = ("jacobian", "qp", "retraction")
 # Iterations per round: many on the small problems, one above LARGE variables (a legged iteration
 # at 24 points per interval takes minutes here).
-SMALL_ITERATIONS, LARGE_ITERATIONS, LARGE = 10, 1, 1000
+SMALL_ITERATIONS, LARGE_ITERATIONS, LARGE = 10, 3, 1000
 
 
 def problem_with(path: Path, transcription: str, points: int = 3, walk: bool = False) -> CoDesignProblem:

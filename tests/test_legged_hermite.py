@@ -142,3 +142,20 @@ def test_a_minimax_step_holds_rows_that_start_inside_their_margin_with_12_colloc
     candidate = retract(problem, x + step.dx)
     assert problem.constraint_error(candidate) < 1e-6 and problem.inequality_violation(candidate) <= 1e-9
     assert problem.peak_actuator_force(candidate) < problem.peak_actuator_force(x)
+
+
+def test_the_active_set_settles_where_unrefined_passes_cycle(monkeypatch):
+    """At 12 points per interval the servo walk's second minimax step has a band row nearly
+    dependent on the working ones: from unrefined solves its multiplier came out negative and it
+    went in and out 300 times (5 s) before the fallback. Refined passes settle it."""
+    import comorph.solve.minimax as minimax
+
+    def no_fallback(*args, **kwargs):
+        pytest.fail("the active set did not settle: fell back to the interior-point solver")
+
+    monkeypatch.setattr(minimax, "solve_qp_quietly", no_fallback)
+    spec = comorph.with_transcription(continuous_walk(SERVO, 4.0, 0.01), collocation=12)
+    problem = comorph.problem_from_spec(spec)
+    result = comorph.optimize(problem, problem.initial_guess(), comorph.OptimizeOptions(iterations=3))
+    assert len(result.history) == 3
+    assert problem.constraint_error(result.x) < 1e-6 and problem.inequality_violation(result.x) <= 1e-9

@@ -16,6 +16,7 @@ from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
 from comorph.plan.trajectory import QuinticTrajectory, bernstein_weights
+from comorph.problem.banded_kkt import factorize_kkt, kkt_order, variable_stages
 from comorph.problem.contact_sets import StanceContact, SwingClearance
 from comorph.problem.forces import solve_forces
 from comorph.problem.inequalities import (
@@ -323,14 +324,20 @@ class CoDesignProblem(ProblemEvaluation):
             return np.concatenate([s.calc(point) for s in sets])
 
         residual, damping = residual_of(x), 1e-12
+        stages = variable_stages(self)[columns]
         for _ in range(MAX_BETWEEN_FRAME_ITERATIONS):
             if np.abs(residual).max() < BETWEEN_FRAME_TOLERANCE:
                 break
             jacobian = (sp.vstack([s.jacobian(x, self.layout.size) for s in sets]).tocsc()[:, columns] @ scale).tocsc()
-            normal = (jacobian @ jacobian.T).tocsc()
-            size = float(normal.diagonal().max(initial=1.0))
+            size = float(np.asarray(jacobian.power(2).sum(axis=1)).max(initial=1.0))  # the normal matrix's largest diagonal entry
+            order = kkt_order(jacobian, stages)
+            n, m = jacobian.shape[1], jacobian.shape[0]
             while damping < 1.0:
-                step = scale @ (jacobian.T @ spla.splu((normal + damping * size * sp.eye(normal.shape[0])).tocsc()).solve(residual))
+                # J' (J J' + c I)^-1 r as the upper part of [[I, J'], [J, -c I]]^-1 [0; r], in the
+                # time order (the normal matrix is dense over each interval's rows).
+                kkt = sp.bmat([[sp.identity(n), jacobian.T], [jacobian, -damping * size * sp.identity(m)]], format="csc")
+                lu = factorize_kkt(kkt, order, spla.splu)
+                step = scale @ lu.solve(np.concatenate([np.zeros(n), residual]))[:n]
                 trial = x.copy()
                 trial[columns] -= step
                 trial_residual = residual_of(trial)

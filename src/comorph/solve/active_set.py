@@ -25,13 +25,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
+from comorph.problem.banded_kkt import VariableStages, factorize_kkt, kkt_order
+
 REGULARIZATION = 1e-10
 REFINEMENT_STEPS = 5
 FEASIBILITY_TOLERANCE = 1e-9
 
 
 def _factorize(K: sp.csc_matrix):
-    """LU of the quasi-definite K: symmetric order without pivoting, else SuperLU's pivoting."""
+    """LU of the quasi-definite K: SuperLU's symmetric order without pivoting, else its pivoting."""
     try:
         lu = spl.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
         if np.all(np.isfinite(lu.solve(np.ones(K.shape[0])))):
@@ -44,12 +46,13 @@ def _factorize(K: sp.csc_matrix):
 class _BorderedKKT:
     """Solves [[K, B], [B', -delta I]] [y; mu] = [r; s] with K factorised once, B = [G_W'; 0]."""
 
-    def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix):
+    def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix, stages: VariableStages | None = None):
         n, m = A.shape[1], A.shape[0]
         self.n, self.G = n, G
         identity = sp.identity(n, format="csc")
         self.K = sp.bmat([[identity, A.T], [A, None]], format="csc")
-        self.lu = _factorize(sp.bmat([[identity, A.T], [A, -REGULARIZATION * sp.identity(m)]], format="csc"))
+        order = None if stages is None else kkt_order(A, stages)
+        self.lu = factorize_kkt(sp.bmat([[identity, A.T], [A, -REGULARIZATION * sp.identity(m)]], format="csc"), order, _factorize)
         # Every inequality row ever bordered, in the order first seen: its dense row of G, its
         # column K^-1 [g; 0], and the Gram matrix of rows times columns, grown by one row and
         # column each time, so a pass costs O(w n) rather than O(w^2 n) for w working rows.
@@ -134,10 +137,11 @@ MAX_PASSES = 300
 class LeastNormQP:
     """The QP's constraint matrices, factorised once; `solve(b, h)` for any right-hand sides."""
 
-    def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix):
+    def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix, stages: VariableStages | None = None):
+        """`stages`: where each variable sits in time, for a factorisation linear in the nodes (banded_kkt)."""
         self.G = sp.csr_matrix(G)
         try:
-            self.kkt: _BorderedKKT | None = _BorderedKKT(sp.csc_matrix(A), self.G)
+            self.kkt: _BorderedKKT | None = _BorderedKKT(sp.csc_matrix(A), self.G, stages)
         except RuntimeError:  # singular KKT matrix
             self.kkt = None
 
@@ -184,10 +188,21 @@ def _active_set(kkt: _BorderedKKT, G: sp.csr_matrix, b: np.ndarray, h: np.ndarra
             return "done", -1
         return "add", worst  # one at a time: adding all violated rows overshoots and then unwinds
 
+    seen: set[frozenset] = set()
+    refine = False  # passes pick rows from unrefined solves, unless that cycles
     for _ in range(max_passes):
         try:
-            change, row = next_change(*kkt.solve(working, b, h, y0, refine=False))
-            if change == "done":
+            if frozenset(working) in seen:
+                # A cycle: a row goes in and out forever. The unrefined solves carry the
+                # regularisation's error, which near dependent rows can flip a multiplier's sign:
+                # go on with refined ones; if even those cycle, give up at once.
+                if refine:
+                    return None
+                refine, seen = True, set()
+            seen.add(frozenset(working))
+            u, multipliers = kkt.solve(working, b, h, y0, refine=refine)
+            change, row = next_change(u, multipliers)
+            if change == "done" and not refine:
                 u, multipliers = kkt.solve(working, b, h, y0, refine=True)
                 change, row = next_change(u, multipliers)
         except np.linalg.LinAlgError:  # the working rows depend on each other

@@ -18,6 +18,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from comorph.errors import ComorphError
+from comorph.problem.banded_kkt import VariableStages, variable_stages
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.active_set import LeastNormQP
 
@@ -117,19 +118,22 @@ class Linearization:
     g: np.ndarray
     A2: sp.csc_matrix
     fixed: np.ndarray | None = None  # inequality rows of variables with equal bounds
+    stages: VariableStages | None = None  # where each variable sits in time: the KKT's order
     # Factorised QPs of this point, by request kind: the halved retries of a step reuse them.
     qp_cache: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def least_norm_qp(self, key, A: sp.csc_matrix, G: sp.csc_matrix) -> LeastNormQP:
+    def least_norm_qp(self, key, A: sp.csc_matrix, G: sp.csc_matrix, columns: np.ndarray | None = None, extra: int = 0) -> LeastNormQP:
+        """The QP over x's `columns` (and `extra` timeless variables after them), factorised once."""
         if key not in self.qp_cache:
-            self.qp_cache[key] = LeastNormQP(A, G)
+            stages = None if self.stages is None or columns is None else self.stages[columns].extended(extra)
+            self.qp_cache[key] = LeastNormQP(A, G, stages)
         return self.qp_cache[key]
 
     @classmethod
     def at(cls, problem: CoDesignProblem, x: np.ndarray) -> Linearization:
         r, A1 = problem.equalities.calc_diff(x)
         g, A2 = problem.inequalities.calc_diff(x)
-        return cls(r, A1, g, A2, problem.inequalities.fixed_rows)
+        return cls(r, A1, g, A2, problem.inequalities.fixed_rows, variable_stages(problem))
 
 
 def solve_edit_step(
@@ -164,7 +168,7 @@ def solve_edit_step(
 
     def solve(t: float) -> np.ndarray | None:
         if solver is QPSolver.ACTIVE_SET:
-            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in).solve(b_eq - eq_y * t, h_in + in_y * t)
+            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t)
             if u is not None and satisfies(u, t):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of

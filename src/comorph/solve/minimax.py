@@ -97,7 +97,7 @@ def solve_minimax_step(
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
         if solver is QPSolver.ACTIVE_SET:
             key = ("minimax", pin_design, held, candidates.tobytes(), sign.tobytes(), weights)  # G depends on these only
-            least_norm = lin.least_norm_qp(key, A_eq, G_in)
+            least_norm = lin.least_norm_qp(key, A_eq, G_in, free)
             u = least_norm.solve(b_eq, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
             if u is not None:
                 if active_rows is not None:

@@ -265,7 +265,7 @@ def solve_objective_step(
         u = None
         if solver is QPSolver.ACTIVE_SET:
             key = ("objective", pin_design, objective.kind.value, tuple(terms), G.shape, G.indices.tobytes(), G.data.tobytes())
-            u = lin.least_norm_qp(key, A_eq, G_in).solve(b_eq, bound, start=start_rows or None)
+            u = lin.least_norm_qp(key, A_eq, G_in, free, total_extras).solve(b_eq, bound, start=start_rows or None)
         if u is None:
             fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
             options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}

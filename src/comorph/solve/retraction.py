@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from comorph.problem.banded_kkt import VariableStages, factorize_kkt, kkt_order, variable_stages
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import StepWeights, weight_vector
 
@@ -69,32 +70,42 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
         if task.layout.derivative_knots:  # forces take up what they can, and speed limits stay clear
             w[task.layout.v_index.ravel()] = weights.joint_position
             w[task.layout.a_index.ravel()] = weights.joint_position
+    stages = variable_stages(problem)[free]
     x = x.copy()
     solve = None
-    previous = np.inf
+    previous = fresh = np.inf  # E before the last step, and before the last step on a new Jacobian
     for _ in range(PROJECTION_ITERATIONS):
         r = problem.equalities.calc(x)
         size = float(r @ r)
         if size <= PROJECTION_TOLERANCE:
             break
-        # Chord steps: the factorisation is kept while the residual falls fast (it costs a second
-        # or more on a legged curve, whose banded rows couple hundreds of neighbours).
+        # Chord steps: the factorisation is kept while the residual falls fast.
         if solve is None or size > CHORD_RATIO * previous:
-            solve = least_norm_solver(problem.equalities.calc_diff(x)[1][:, free].tocsc(), w[free])
+            if size <= STALL_ERROR and size > STALL_RATIO * fresh:
+                break  # a Newton step on a new Jacobian barely helped: nearly dependent rows, not curvature
+            solve = least_norm_solver(problem.equalities.calc_diff(x)[1][:, free].tocsc(), w[free], stages)
+            fresh = size
         previous = size
         x[free] += solve(r)
     return x
 
 
 CHORD_RATIO = 0.01  # refresh the Jacobian unless the squared residual fell at least this much
+# Stop when a step on a fresh Jacobian took E, already this small (1e-6 is what a step may leave),
+# down by less than half: on a legged curve the rows of one stance interval are nearly dependent,
+# and the regularised steps then creep along at 1e-13 for every factorisation left.
+STALL_ERROR = 1e-10
+STALL_RATIO = 0.5
 
 
-def least_norm_solver(A: sp.csc_matrix, weights: np.ndarray):
+def least_norm_solver(A: sp.csc_matrix, weights: np.ndarray, stages: VariableStages | None = None):
     """step(r): the least weighted-norm dx with A dx = -r, from the KKT system
-    [W A'; A -d I] [dx; l] = [0; -r] factorised once (sparser than the normal matrix A W^-1 A').
+    [W A'; A -d I] [dx; l] = [0; -r] factorised once (sparser than the normal matrix A W^-1 A'),
+    in the time order of `stages` when given (banded_kkt: linear in the nodes).
     The tiny d: a cyclic plan repeats rows (its last frame's targets), which a consistent r keeps harmless."""
     n, m = A.shape[1], A.shape[0]
     damping = 1e-12 * float((A.power(2) @ (1.0 / weights)).max(initial=1.0))  # relative to the normal matrix's diagonal
     kkt = sp.bmat([[sp.diags(weights), A.T], [A, -damping * sp.eye(m)]], format="csc")
-    lu = spla.splu(kkt)
+    order = None if stages is None else kkt_order(A, stages, weights)
+    lu = factorize_kkt(kkt, order, spla.splu)
     return lambda r: lu.solve(np.concatenate([np.zeros(n), -r]))[:n]
