@@ -171,7 +171,9 @@ def test_a_servo_torque_speed_line_bounds_force_and_speed_together():
     servo_speed = next(s for s in problem.inequalities.sets if s.name == "servo_speed")
     limit = next(l for l in actuator_rate_limits(robot) if l.set_name == "servo_speed")
     rated = [row for row, k in enumerate(limit.actuator_indices) if np.isfinite(robot.stall_torque[k])]
-    speeds, tau = servo_speed.values(x), problem.layout.tau(x)
+    # The speed limit holds at the check points, problem.check_refinement per node spacing; every node is one.
+    speeds, tau = servo_speed.values(x)[:: problem.check_refinement], problem.layout.tau(x)
+    assert speeds.shape[0] == problem.layout.nodes
     for j, row in enumerate(rated):
         k = limit.actuator_indices[row]
         stall, no_load = robot.stall_torque[k], robot.no_load_speed[k]

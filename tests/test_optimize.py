@@ -190,6 +190,7 @@ def test_a_retraction_past_a_stroke_end_is_rejected_and_the_step_halved(manipula
     assert len(result.history) == 4, result.message
     spec = manipulator.robot.spec
     rejected_violations, before = [], manipulator_x0[index]
+    share = 1.0  # the share of the request an iteration starts from: twice the last accepted one's
     for record in result.history:
         attempts = []
         while events[0][0] == "candidate":
@@ -204,11 +205,12 @@ def test_a_retraction_past_a_stroke_end_is_rejected_and_the_step_halved(manipula
             rejected_violations.append(max(violations.values()))
         # Each retry asks for half the share of the request the one before asked for (and may get
         # less, if the linearised constraints allow less); the record says what was taken.
-        assert all(abs(change) <= abs(delta) * 0.5**k * (1 + 1e-9) for k, change in enumerate(changes))
+        assert all(abs(change) <= abs(delta) * share * 0.5**k * (1 + 1e-9) for k, change in enumerate(changes))
         assert all(abs(later) < abs(earlier) for earlier, later in zip(changes, changes[1:]))
         assert record.fraction == pytest.approx(changes[-1] / delta, rel=1e-9)
         if len(attempts) > 1:
-            assert record.fraction <= 0.5 and "retraction failed for larger steps" in record.message
+            assert record.fraction <= 0.5 * share and "retraction failed for larger steps" in record.message
+        share = min(1.0, 2.0 * share * 0.5 ** (len(attempts) - 1))
         before = accepted[index]
     assert events == []
     assert len(rejected_violations) >= 3 and max(rejected_violations) > 1e-3  # the step really overshot, by millimetres

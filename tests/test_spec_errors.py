@@ -369,11 +369,17 @@ def _failing_first(function, error, calls: int = 1):
 
 
 @pytest.mark.parametrize("error", [np.linalg.LinAlgError("SVD did not converge"), RuntimeError("Factor is exactly singular"), FloatingPointError("overflow")])
-def test_a_numerical_failure_in_the_retraction_halves_the_step(monkeypatch, fourbar, error):
+def test_a_numerical_failure_in_the_retraction_retries_the_step(monkeypatch, fourbar, error):
     problem, x0 = fourbar
     monkeypatch.setattr(DRIVER, "retract", _failing_first(DRIVER.retract, error))
     result = comorph.optimize(problem, x0, comorph.OptimizeOptions(iterations=3))
     assert len(result.history) == 3  # the run went on
+    first = result.history[0]
+    # retried at the same share with the design 10x stiffer (optimize.STIFFNESS_FACTOR), which held
+    assert first.fraction == 1.0 and "design changes 10x dearer in the step" in first.message, first.message
+    # with the design fixed (motion mode) there is nothing to stiffen: the step is halved
+    monkeypatch.setattr(DRIVER, "retract", _failing_first(DRIVER.retract, error))
+    result = comorph.optimize(problem, x0, comorph.OptimizeOptions(mode=comorph.EditMode.MOTION, iterations=1))
     first = result.history[0]
     assert first.fraction < 1.0 and "retraction failed for larger steps" in first.message, first.message
 

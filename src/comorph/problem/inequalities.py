@@ -203,9 +203,15 @@ class NodeFunctionBounds(ConstraintSet):
     the node's actuator forces `tau_symbol` and p: actuator and servo speeds, torque-speed lines.
     q and qd are the node's on the curve (its stencil). Infinite bounds give no rows."""
 
-    def __init__(self, name: str, robot: Robot, layout: VariableLayout, stencil: NodeStencil, node_labels: list[str], expression: ca.SX, tau_symbol: ca.SX, lower, upper, element_names: list[str], quantity: str):
+    def __init__(
+        self, name: str, robot: Robot, layout: VariableLayout, stencil: NodeStencil, node_labels: list[str], expression: ca.SX, tau_symbol: ca.SX, lower, upper,
+        element_names: list[str], quantity: str, reads_forces: bool = True,
+    ):
+        """`reads_forces=False`: e does not depend on tau, and the stencil's points need not be the
+        nodes that carry forces (the check points of problem.check_stencil)."""
         self.name, self.layout, self.stencil = name, layout, stencil
         self.nodes = len(node_labels)
+        self.reads_forces = reads_forces
         lower, upper = np.broadcast_to(np.asarray(lower, dtype=float), (expression.numel(),)), np.broadcast_to(np.asarray(upper, dtype=float), (expression.numel(),))
         self.lower_rows, self.upper_rows = np.flatnonzero(np.isfinite(lower)), np.flatnonzero(np.isfinite(upper))
         self.lower, self.upper = lower[self.lower_rows], upper[self.upper_rows]
@@ -222,7 +228,7 @@ class NodeFunctionBounds(ConstraintSet):
         self._diff = ca.Function(f"{name}_diff", inputs, [expression, *jacobians]).map(self.nodes)
         rows = np.arange(self.rows).reshape(self.nodes, per_node)
         design_cols = np.broadcast_to(layout.design_index, (self.nodes, layout.n_design))
-        parts = [block_pattern(rows, stencil.index.reshape(self.nodes, -1)), block_pattern(rows, layout.tau_index), block_pattern(rows, design_cols)]
+        parts = [block_pattern(rows, stencil.index.reshape(self.nodes, -1)), *([block_pattern(rows, layout.tau_index)] if reads_forces else []), block_pattern(rows, design_cols)]
         self.pattern = (np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts]))
         self._selected = np.concatenate([self.lower_rows, self.upper_rows])
         self._signs = np.concatenate([np.ones(len(self.lower_rows)), -np.ones(len(self.upper_rows))])
@@ -234,13 +240,14 @@ class NodeFunctionBounds(ConstraintSet):
         rows = []
         for n in range(self.nodes):
             q, qd = weighted_sum(stencil.index[n], stencil.position[n], x), weighted_sum(stencil.index[n], stencil.velocity[n], x)
-            value = self._function(q, qd, x[layout.tau_index[n].tolist()], design)
+            value = self._function(q, qd, x[layout.tau_index[n].tolist()] if self.reads_forces else ca.SX.zeros(layout.na), design)
             rows += [value[self.lower_rows.tolist()] - self.lower, self.upper - value[self.upper_rows.tolist()]]
         return ca.vertcat(*rows) if rows else ca.SX(0, 1)
 
     def _evaluate(self, x: np.ndarray):
         q, qd, _ = self.stencil.motion(x)
-        return self._diff(q.T, qd.T, self.layout.tau(x).T, self.layout.design(x))
+        tau = self.layout.tau(x).T if self.reads_forces else np.zeros((self.layout.na, self.nodes))
+        return self._diff(q.T, qd.T, tau, self.layout.design(x))
 
     def _margins(self, values: np.ndarray) -> np.ndarray:
         return np.hstack([values[:, self.lower_rows] - self.lower, self.upper - values[:, self.upper_rows]]).ravel()
@@ -258,7 +265,7 @@ class NodeFunctionBounds(ConstraintSet):
         d_q, d_qd, d_tau, d_p = (frame_blocks(o, self.nodes)[:, self._selected] * self._signs[None, :, None] for o in out[1:])
         stencil = self.stencil
         d_stencil = d_q[:, :, None, :] * stencil.position[:, None, :, None] + d_qd[:, :, None, :] * stencil.velocity[:, None, :, None]
-        return self._margins(values), np.concatenate([d_stencil.ravel(), d_tau.ravel(), d_p.ravel()])
+        return self._margins(values), np.concatenate([d_stencil.ravel(), *([d_tau.ravel()] if self.reads_forces else []), d_p.ravel()])
 
 
 def torque_speed_expression(robot: Robot, speed: ca.SX, actuators: tuple[int, ...], tau_symbol: ca.SX) -> ca.SX:

@@ -15,7 +15,7 @@ from comorph.model.actuator_limits import actuator_limits, actuator_rate_limits
 from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.plan.trajectory import QuinticTrajectory, bernstein_weights
+from comorph.plan.trajectory import MAX_POINTS_PER_INTERVAL, QuinticTrajectory, bernstein_weights
 from comorph.problem.banded_kkt import factorize_kkt, kkt_order, variable_stages
 from comorph.problem.contact_sets import StanceContact, SwingClearance
 from comorph.problem.forces import solve_forces
@@ -35,6 +35,7 @@ from comorph.problem.sets import ConstraintSet
 from comorph.problem.transcription import motion_layout, plan_transcription
 
 MAX_BETWEEN_FRAME_ITERATIONS = 20
+CHECK_REFINEMENT = 3  # check points per node spacing for the actuators' geometric limits (Hermite)
 FORCE_BOUND_MARGIN = 1e-9  # N or N m inside a rating, for the force solve (its QP tolerance is 1e-11)
 BETWEEN_FRAME_TOLERANCE = 1e-9  # m: stance feet between frames (squared over all rows, far below the error threshold)
 
@@ -184,6 +185,23 @@ class CoDesignProblem(ProblemEvaluation):
         # The Hermite curve also keeps every actuator away from a dead centre (least moment arms).
         limits = actuator_limits(robot, include_moment_arms=self.layout.derivative_knots)
         self.stroke, *fourbar_limits = [ActuatorLimitBounds(robot, self.layout, self.stencil, labels, limit) for limit in limits]
+        # Limits of the actuators' geometry (strokes, moment arms, four-bar margins, actuator speeds)
+        # are not linear in the knots, so no hull bounds them between points: they hold at the
+        # check points, CHECK_REFINEMENT times as dense as the nodes (a smooth function's excess
+        # between points falls with the square of their spacing).
+        self.check_stencil, check_labels = self.stencil, labels
+        self.check_refinement = 1  # check points per node spacing
+        if self.layout.derivative_knots:
+            # (fewer where the nodes are already nearly as dense as a curve's points may be)
+            factor = max(1, min(CHECK_REFINEMENT, (MAX_POINTS_PER_INTERVAL + 1) // (self.transcription.points_per_interval + 1)))
+            check = self.transcription.refined(factor)
+            self.check_refinement = factor
+            self.check_stencil = check.stencil(self.layout.q_index, self.layout.v_index, self.layout.a_index)
+            check_labels = [check.node_label(n) for n in range(check.nodes)]
+            checked_limits = [ActuatorLimitBounds(robot, self.layout, self.check_stencil, check_labels, limit) for limit in limits]
+        else:
+            checked_limits = [self.stroke, *fourbar_limits]
+        self._check_labels = check_labels
         # Kinematic sets: residuals of q alone at each frame, which the retraction solves for q.
         self.kinematic_sets = [self.tracking]
         if robot.floating and not robot.spec.base.optimize_trajectory:
@@ -204,7 +222,7 @@ class CoDesignProblem(ProblemEvaluation):
             joint_limits = LinearNodeBounds("joint_limits", index, weights, robot.joint_lower, robot.joint_upper, robot.coordinate_names, "position", hull_labels)
         else:
             joint_limits = JointLimits(robot, self.layout, self.stencil, labels)
-        inequalities = [joint_limits, self.stroke, DesignBounds(robot, self.layout), *fourbar_limits]
+        inequalities = [joint_limits, checked_limits[0], DesignBounds(robot, self.layout), *checked_limits[1:]]
         if self.layout.n_contacts:
             inequalities.append(FrictionPyramid(plan, self.layout, labels))
             if self.layout.derivative_knots:
@@ -245,10 +263,11 @@ class CoDesignProblem(ProblemEvaluation):
                 sets.append(LinearNodeBounds(name, index, weights, -limit, limit, robot.coordinate_names, quantity, hull_labels))
         tau = ca.SX.sym("tau", robot.na)
         for limit in actuator_rate_limits(robot):
-            sets.append(NodeFunctionBounds(limit.set_name, robot, layout, stencil, labels, limit.expression, tau, limit.lower, limit.upper, limit.element_names, limit.quantity))
+            sets.append(NodeFunctionBounds(limit.set_name, robot, layout, self.check_stencil, self._check_labels, limit.expression, tau, limit.lower, limit.upper, limit.element_names, limit.quantity, reads_forces=False))
             rated = [row for row, k in enumerate(limit.actuator_indices) if limit.set_name == "servo_speed" and np.isfinite(robot.stall_torque[k])]
-            if rated:
-                self._servo_speeds = (sets[-1], [(row, limit.actuator_indices[row]) for row in rated])
+            if rated:  # the speeds at the nodes, where the torque-speed line meets the forces
+                at_nodes = NodeFunctionBounds(limit.set_name, robot, layout, stencil, labels, limit.expression, tau, limit.lower, limit.upper, limit.element_names, limit.quantity, reads_forces=False)
+                self._servo_speeds = (at_nodes, [(row, limit.actuator_indices[row]) for row in rated])
                 actuators = tuple(limit.actuator_indices[row] for row in rated)
                 line = torque_speed_expression(robot, limit.expression[rated], actuators, tau)
                 names = [robot.actuator_names[k] for k in actuators for _ in range(4)]

@@ -70,6 +70,11 @@ class Transcription:
     def collocation(self) -> Collocation:
         return Collocation.uniform(self.frames, self.dt, self.points_per_interval if self.kind is TranscriptionKind.HERMITE else 0)
 
+    def refined(self, factor: int) -> Transcription:
+        """The same curve with `factor` times as many points per node spacing (its points
+        include every node of this one)."""
+        return Transcription(self.kind, self.frames, self.dt, self.cyclic, factor * (self.points_per_interval + 1) - 1)
+
     @property
     def has_derivative_knots(self) -> bool:
         """True when v and a are variables at every frame (the Hermite curve)."""

@@ -78,9 +78,14 @@ def optimize(
     strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy, objective)
     x = x0.copy()
     history: list[IterationRecord] = []
+    stiffness, scale = 1.0, 1.0
     for iteration in range(1, options.iterations + 1):
         request = strategy.request(problem, x)
-        outcome = take_step(problem, x, request, options, objective)
+        outcome = take_step(problem, x, request, options, objective, design_stiffness=stiffness, start_scale=scale)
+        # The next iteration starts where this one's step was accepted, a little bolder: twice
+        # the share (up to all of it), a tenth of the design stiffness. A step that needed
+        # halving then costs one or two retractions, not a fresh descent from the full request.
+        stiffness, scale = relaxed_stiffness(outcome), min(1.0, 2.0 * outcome.scale)
         if outcome.x is None:
             return OptimizeResult(x0, x, history, outcome.failure, stop_message(request.description, outcome.message))
         x = outcome.x
@@ -103,27 +108,53 @@ class StepOutcome:
     failure: StopReason | None  # None when a step was accepted
     limit: str  # the tightest inequality after a partial step ('' after a full one)
     timings: dict
+    design_stiffness: float = 1.0  # the design weights' multiplier of the accepted step (see take_step)
+    scale: float = 1.0  # the share of the request the accepted step was solved for
 
 
-def take_step(problem: CoDesignProblem, x: np.ndarray, request, options: OptimizeOptions, objective: ObjectiveOptions, lin: Linearization | None = None) -> StepOutcome:
+# Design stiffness: how much dearer than the user's weights design changes are made in a step whose
+# retraction failed. A least-norm step finds design changes cheap (a metre costs as much as 10 N of
+# force with the default weights), so on a heavy robot it moves attachment points by centimetres
+# for a 1 % cut, and the curvature of the dynamics in the design defeats the retraction; halving
+# the step then shrinks the motion and force changes too, which were fine. A stiffer design keeps
+# the step's share and moves the robot less (Levenberg-Marquardt on the design block); the
+# stiffness is relaxed again after steps that need none.
+STIFFNESS_FACTOR = 10.0
+MAX_DESIGN_STIFFNESS = 1e4
+
+
+def relaxed_stiffness(outcome: StepOutcome) -> float:
+    """The stiffness to start the next iteration with: a tenth of this one's (at least 1)."""
+    return max(1.0, outcome.design_stiffness / STIFFNESS_FACTOR)
+
+
+def take_step(
+    problem: CoDesignProblem, x: np.ndarray, request, options: OptimizeOptions, objective: ObjectiveOptions, lin: Linearization | None = None, design_stiffness: float = 1.0,
+    start_scale: float = 1.0,
+) -> StepOutcome:
     """One iteration of Algorithm 1 for `request` at x: the step, retracted, re-checked against
-    the error threshold and the inequality tolerance, and halved until a step passes (a descent
-    request must also lower the objective, and in force and motion modes keep its bounds). A
-    rejected step never replaces x. `objective`: check_starting_point's; `lin`: the linearisation
-    at x when the caller has it already (the editor computes it while the user looks)."""
+    the error threshold and the inequality tolerance; where the retraction fails, the same share
+    is tried again with the design STIFFNESS_FACTOR times stiffer (up to MAX_DESIGN_STIFFNESS), and
+    only then halved, until a step passes (a descent request must also lower the objective, and in
+    force and motion modes keep its bounds). A rejected step never replaces x. `objective`:
+    check_starting_point's; `lin`: the linearisation at x when the caller has it already (the
+    editor computes it while the user looks); `design_stiffness` and `start_scale`: the design
+    weights' multiplier and the share of the request to start from (optimize carries them over)."""
     lowered = options.mode is not EditMode.PARAMETER  # a parameter edit lowers nothing and keeps no bound
     t0 = time.perf_counter()
     lin = lin or Linearization.at(problem, x)
     timings = {"jacobian": time.perf_counter() - t0, "qp": 0.0, "retraction": 0.0}
-    scale, accepted, failure = 1.0, None, StopReason.UNREACHABLE
+    scale, accepted, failure = start_scale, None, StopReason.UNREACHABLE
     message = ""
     peak = problem.peak(x)
     unit = problem.robot.actuators[peak.actuator].unit
     before = objective_value(problem, x, objective)
+    stiffness = design_stiffness
     while scale >= options.min_fraction:
         t0 = time.perf_counter()
+        weights = dataclasses.replace(options.weights, design=options.weights.design * stiffness)
         try:
-            step = request.solve(problem, lin, x, scale, options.weights, options.solver)
+            step = request.solve(problem, lin, x, scale, weights, options.solver)
         except NUMERICAL_FAILURES as error:
             step = EditStep(None, 0.0, True, f"the QP failed ({_describe(error)})")
         timings["qp"] += time.perf_counter() - t0
@@ -139,7 +170,7 @@ def take_step(problem: CoDesignProblem, x: np.ndarray, request, options: Optimiz
         timings["retraction"] += time.perf_counter() - t0
         if failed:
             failure, message = StopReason.ERROR_THRESHOLD, f"the retraction failed ({failed}) at {scale:.3g} of the request"
-            scale /= 2.0
+            scale, stiffness = _smaller_step(scale, stiffness, design_stiffness, problem, options)
             continue
         valid = error <= options.error_threshold and violation <= options.inequality_tolerance
         after = objective_value(problem, candidate, objective)
@@ -155,16 +186,32 @@ def take_step(problem: CoDesignProblem, x: np.ndarray, request, options: Optimiz
             failure = StopReason.ERROR_THRESHOLD
             broken = f"a limit is exceeded by {violation:.2g}" if violation > options.inequality_tolerance else f"the dynamics and the task are off by E = {error:.2g} (at most {options.error_threshold:g} is allowed)"
             message = f"after even {scale:.1%} of it the motion could not be pulled back onto the constraints: {broken}; the tightest limit: {problem.tightest_inequality(candidate)}"
-        scale /= 2.0
+            scale, stiffness = _smaller_step(scale, stiffness, design_stiffness, problem, options)
+            continue
+        scale /= 2.0  # valid, but the objective did not fall or a bound broke: a stiffer design would not help
     if accepted is None:
-        return StepOutcome(None, 0.0, message, failure, "", timings)
+        return StepOutcome(None, 0.0, message, failure, "", timings, stiffness, scale)
     candidate, fraction, step_message = accepted
-    if scale < 1.0:
+    if scale < start_scale:
         step_message = f"retraction failed for larger steps (their motion could not be made valid again); took {fraction:.1%} of the requested change"
+    elif start_scale < 1.0:
+        step_message = f"took {fraction:.1%} of the requested change, twice the last iteration's share (it needed a smaller step)"
+    if stiffness > 1.0:
+        step_message += f" (design changes {stiffness:g}x dearer in the step, so its retraction holds)"
     limit = problem.tightest_inequality(candidate) if fraction < 1.0 else ""
     if limit:
         step_message += f"; limited by {limit}"
-    return StepOutcome(candidate, fraction, step_message, None, limit, timings)
+    return StepOutcome(candidate, fraction, step_message, None, limit, timings, stiffness, scale)
+
+
+def _smaller_step(scale: float, stiffness: float, start_stiffness: float, problem: CoDesignProblem, options: OptimizeOptions) -> tuple[float, float]:
+    """After a failed retraction: the same share with a stiffer design, or else half the share
+    from the iteration's first stiffness again (a smaller step may need the design's freedom)."""
+    # Only a descent moves the design at will; a parameter edit's share is the user's request.
+    design_moves = problem.layout.n_design > 0 and options.mode not in (EditMode.MOTION, EditMode.PARAMETER)
+    if design_moves and stiffness < MAX_DESIGN_STIFFNESS:
+        return scale, stiffness * STIFFNESS_FACTOR
+    return scale / 2.0, start_stiffness
 
 
 def _no_fall(problem: CoDesignProblem, objective: ObjectiveOptions, before: float, after: float, peak_unit: str) -> str:
