@@ -6,8 +6,8 @@ Two tables, measured in this one process with BLAS pinned to one thread:
    8x the default collocation points per interval (3, 6, 12, 24), each timed from a valid point
    (the initial motion after the restoration `Run.from_spec` does), interleaved in rounds (every
    size in turn), median per size, and time ~ nodes^k fitted over the sizes whose iterations were
-   accepted. The servo quadruped walks the README's continuous-time walk (CONTINUOUS_WALK: 4 s,
-   a third of every foot's slot on four feet, com_margin 0.01), not its bundled 2 s frame walk.
+   accepted. The servo quadruped walks its bundled continuous-time walk (spec.yaml: 4 s, a third
+   of every foot's slot on four feet, com_margin 0.01), at the points per interval given here.
 2. Before and after: every single-task bundled example in the paper's frame transcription and in
    the Hermite one (3 points per interval), interleaved, one iteration repeated at the initial
    motion; a legged example whose own task has no Hermite start gets the README's continuous-time
@@ -57,25 +57,19 @@ from comorph.spec import MAX_COLLOCATION
 SECTION = "Iteration cost against collocation points (Hermite transcription)"
 COMPARISON_SECTION = "Iteration time in the frame and the Hermite transcription, every example"
 POINTS = [3, 6, 12, 24]
-# The README's walk for continuous time ("Legged plans"): task fields over the bundled spec's.
-CONTINUOUS_WALK = {"duration": 4.0, "gait": {"four_foot_support": 0.333333, "com_margin": 0.01}}
-SCALING_EXAMPLES = {"manipulator": ("manipulator_linear", "spec.yaml", False), "servo quadruped": ("quadruped_servo", "spec.yaml", True)}
+SCALING_EXAMPLES = {"manipulator": ("manipulator_linear", "spec.yaml"), "servo quadruped": ("quadruped_servo", "spec.yaml")}
 PARTS = ("jacobian", "qp", "retraction")
 # Iterations per round: many on the small problems, one above LARGE variables (a legged iteration
 # at 24 points per interval takes minutes here).
 SMALL_ITERATIONS, LARGE_ITERATIONS, LARGE = 10, 3, 1000
 
 
-def problem_with(path: Path, transcription: str, points: int = 3, walk: bool = False) -> CoDesignProblem:
-    """The example's problem in `transcription`, with CONTINUOUS_WALK if `walk`. The plan gets
-    `points` per interval directly: 24 is above the spec's limit (MAX_COLLOCATION, which bounds
-    what a spec may ask for, not what the problem can be built with)."""
+def problem_with(path: Path, transcription: str, points: int = 3) -> CoDesignProblem:
+    """The example's problem in `transcription`. The plan gets `points` per interval directly:
+    24 is above the spec's limit (MAX_COLLOCATION, which bounds what a spec may ask for, not what
+    the problem can be built with)."""
     data = yaml.safe_load(path.read_text())
-    task = data["task"]
-    task.update(transcription=transcription, collocation=min(points, MAX_COLLOCATION))
-    if walk:
-        task["duration"] = CONTINUOUS_WALK["duration"]
-        task["gait"].update(CONTINUOUS_WALK["gait"])
+    data["task"].update(transcription=transcription, collocation=min(points, MAX_COLLOCATION))
     spec = comorph.parse_spec(data, directory=path.parent)
     robot = build_robot(spec)
     return CoDesignProblem(robot, dataclasses.replace(plan_from_spec(spec, robot=robot), collocation=points))
@@ -127,13 +121,13 @@ def fmt_ms(seconds: float) -> str:
 
 def growth(rounds: int, examples: list[str] | None = None) -> str:
     rows, notes = [], []
-    for name, (folder, file, walk) in SCALING_EXAMPLES.items():
+    for name, (folder, file) in SCALING_EXAMPLES.items():
         if examples and name not in examples:
             continue
         path = comorph.bundled_spec(folder, file)
         cases, setup = [], {}
         for m in POINTS:
-            problem = problem_with(path, "hermite", m, walk)
+            problem = problem_with(path, "hermite", m)
             x0, setup[m] = valid_start(problem)
             print(f"{name}, {m} points: start in {setup[m]:.1f} s", file=sys.stderr, flush=True)
             cases.append(Case(f"{name} {m}", problem, x0, SMALL_ITERATIONS if problem.layout.size < LARGE else LARGE_ITERATIONS))
@@ -176,7 +170,6 @@ def one_iteration(problem: CoDesignProblem, x: np.ndarray) -> tuple[float, bool]
 # The Hermite task of a legged example whose own task has no valid start between frames (or is
 # refused): the README's walks for continuous time ("Motion in continuous time").
 HERMITE_TASKS = {
-    "quadruped_servo/spec": ("4 s walk, four-foot support 1/3, com_margin 0.01", {"duration": 4.0}, {"four_foot_support": 0.333333, "com_margin": 0.01}),
     "tetrabot/walking": ("17 frames, four-foot support 0.25", {"frames": 17}, {"four_foot_support": 0.25}),
 }
 
@@ -224,8 +217,7 @@ def run_growth(rounds: int = 2, examples: list[str] | None = None) -> str:
         f"Iterations of `comorph.optimize` (minimax, the default), from the start `Run.from_spec` gives, interleaved in {rounds} rounds "
         f"(every size once per round; {SMALL_ITERATIONS} iterations per round below {LARGE} variables, {LARGE_ITERATIONS} above); medians of the iterations' "
         "own timings (linearisation J, QP solve(s), retraction(s) R, the halved retries included). "
-        f"The servo quadruped walks the README's continuous-time walk (task `duration: {CONTINUOUS_WALK['duration']}`, gait "
-        f"`four_foot_support: {CONTINUOUS_WALK['gait']['four_foot_support']}`, `com_margin: {CONTINUOUS_WALK['gait']['com_margin']}`, hermite); "
+        "The servo quadruped walks its bundled continuous-time walk (examples/quadruped_servo/spec.yaml: 4 s, four-foot support 1/3, com_margin 0.01); "
         f"1x is the default 3 points per interval; 24 points exceed a spec's limit of {MAX_COLLOCATION}, so the plans are built with them directly. "
         f"The exponent is fitted (numpy.polyfit, log-log) on the median iteration against the nodes over the sizes whose iterations were accepted "
         f"({time.perf_counter() - t0:.0f} s).\n\n{table}\n"

@@ -21,10 +21,13 @@ from comorph.record.run_record import loop_closure_error
 
 EXAMPLES = ["manipulator_linear", "fourbar_arm", "quadruped_servo"]
 LENGTH_EDITS = {"manipulator_linear": ("link1_length", 0.001)}
+# The spec of the paper's own task where the example's default is another (the servo quadruped's
+# default walk is made for continuous time: 4 s, four-foot support; the paper's takes 2 s).
+PAPER_TASKS = {"quadruped_servo": "paper.yaml"}
 
 
 def table(example: str, iterations: int) -> str:
-    problem = comorph.problem_from_spec(comorph.with_transcription(comorph.load_spec(bundled_spec(example)), comorph.Transcription.FRAMES))
+    problem = comorph.problem_from_spec(comorph.with_transcription(comorph.load_spec(bundled_spec(example, PAPER_TASKS.get(example, "spec.yaml"))), comorph.Transcription.FRAMES))
     x0 = problem.initial_guess()
     rows = [("Initial", x0, 0, "", 0.0)]
     runs = [

@@ -21,7 +21,7 @@ PRISMATIC_ARM = SPECS / "prismatic_arm.yaml"  # revolute and prismatic joints, m
 FOURBAR_ARM = bundled_spec("fourbar_arm")
 
 
-QUADRUPED_SERVO = bundled_spec("quadruped_servo")  # floating base, contacts, cyclic walk
+QUADRUPED_SERVO = bundled_spec("quadruped_servo", "paper.yaml")  # floating base, contacts, cyclic walk (the paper's task, frames)
 FIXED_BASE = [MANIPULATOR, SPATIAL_ARM, MIXED_ARM, FOURBAR_ARM, PRISMATIC_ARM]
 FIXED_BASE_IDS = ["manipulator", "spatial_arm", "mixed_arm", "fourbar_arm", "prismatic_arm"]
 

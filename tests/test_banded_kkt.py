@@ -20,7 +20,7 @@ from comorph.problem.banded_kkt import OrderedLU, factorize_kkt, kkt_order, vari
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import StepWeights, weight_vector
 
-SERVO = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
+SERVO = yaml.safe_load(bundled_spec("quadruped_servo", "paper.yaml").read_text())
 
 
 def servo_walk(points: int) -> CoDesignProblem:
@@ -28,7 +28,7 @@ def servo_walk(points: int) -> CoDesignProblem:
     data = copy.deepcopy(SERVO)
     data["task"].update(duration=4.0, transcription="hermite", collocation=points)
     data["task"]["gait"].update(four_foot_support=1 / 3, com_margin=0.01)
-    spec = comorph.parse_spec(data, directory=bundled_spec("quadruped_servo").parent)
+    spec = comorph.parse_spec(data, directory=bundled_spec("quadruped_servo", "paper.yaml").parent)
     robot = build_robot(spec)
     return CoDesignProblem(robot, plan_from_spec(spec, robot=robot))
 

@@ -78,7 +78,7 @@ def test_fixed_base_dynamics_and_kinematics_with_rotated_joints_match_pinocchio(
 
 @pytest.mark.parametrize("seed", range(3))
 def test_floating_base_dynamics_with_rotated_joints_match_pinocchio_free_flyer(seed):
-    robot = rotated_robot(bundled_spec("quadruped_servo"), seed)
+    robot = rotated_robot(bundled_spec("quadruped_servo", "paper.yaml"), seed)
     rng = np.random.default_rng(seed)
     design = random_design(robot, rng)
     model = pinocchio_model(robot, design)

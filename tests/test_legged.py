@@ -19,7 +19,7 @@ from comorph.problem.forces import friction_pyramid
 from conftest import random_design
 from pinocchio_reference import assert_physical
 
-QUADRUPED = bundled_spec("quadruped_servo")
+QUADRUPED = bundled_spec("quadruped_servo", "paper.yaml")  # the paper's walk, frames
 BASE = yaml.safe_load(QUADRUPED.read_text())
 
 

@@ -22,7 +22,7 @@ from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
 from comorph.solve.retraction import project_motion, retract
 
-SERVO = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
+SERVO = yaml.safe_load(bundled_spec("quadruped_servo", "paper.yaml").read_text())
 LINEAR_SLOW = bundled_spec("quadruped_linear", "slow.yaml")
 
 
@@ -94,8 +94,12 @@ def test_the_restoration_qp_steps_make_a_legged_start_valid_with_the_design_held
     at every collocation point (the shared-drive moment arm keeps its hip pairs apart); with the
     curve between a few frames bent off the dynamics (knot accelerations changed, as a spline that
     misses them would), the restoration's Newton QP steps (no IPOPT) bring it back onto every
-    constraint with the design held."""
+    constraint with the design held. (Checked between the nodes too, the right hip pair's
+    shared-drive moment arm dips to 2.35 mm there, below the default 3 mm: 2 mm here, so the test
+    starts valid; that start alone is made valid by Run.from_spec's IPOPT restoration.)"""
     data = yaml.safe_load(LINEAR_SLOW.read_text())
+    for actuator in data["actuators"]:
+        actuator["min_moment_arm"] = 0.002
     problem = comorph.problem_from_spec(continuous_walk(data, duration=4.0, com_margin=0.03, directory=LINEAR_SLOW.parent))
     start = problem.initial_guess()
     assert is_valid_start(problem, start)

@@ -194,7 +194,7 @@ def test_bad_explicit_inertia_is_a_one_line_error(fields, message):
 
 
 def test_a_floating_base_with_explicit_inertia_equal_to_its_box_has_the_same_dynamics():
-    data = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
+    data = yaml.safe_load(bundled_spec("quadruped_servo", "paper.yaml").read_text())
     boxed = build_robot(comorph.parse_spec(copy.deepcopy(data)))
     base = data["base"]
     m, a, b, c = base["mass"], base["length"], base["width"], base["height"]
@@ -212,7 +212,7 @@ def test_a_floating_base_with_explicit_inertia_equal_to_its_box_has_the_same_dyn
 
 
 def test_a_base_com_without_inertia_is_a_one_line_error():
-    data = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
+    data = yaml.safe_load(bundled_spec("quadruped_servo", "paper.yaml").read_text())
     data["base"]["com"] = [0.0, 0.0, 0.0]
     with pytest.raises(SpecError, match=r"^base\.inertia: is missing; explicit base inertia needs com and inertia together$"):
         comorph.parse_spec(data)

@@ -195,7 +195,7 @@ def test_batched_finite_differences_reproduce_the_reference_loop_with_contacts_b
 @pytest.mark.slow
 def test_batched_finite_differences_reproduce_the_reference_loop_on_the_servo_quadruped():
     """The bundled legged example (the reference loop takes about a minute here)."""
-    check_batched_against_reference(paper_problem(bundled_spec("quadruped_servo")))
+    check_batched_against_reference(paper_problem(bundled_spec("quadruped_servo", "paper.yaml")))
 
 
 def test_batched_finite_differences_honour_unequal_steps():

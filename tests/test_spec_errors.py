@@ -135,7 +135,7 @@ def test_a_nan_in_the_spec_names_the_field():
 # Issue 13: every input that gave a traceback or a hang on main is one line naming the field, found
 # before any heavy work. Each test is one site the fuzzer found (tests/test_spec_fuzz.py).
 
-QUADRUPED = yaml.safe_load(comorph.examples.bundled_spec("quadruped_servo").read_text())
+QUADRUPED = yaml.safe_load(comorph.examples.bundled_spec("quadruped_servo", "paper.yaml").read_text())
 TETRABOT = comorph.examples.bundled_spec("tetrabot", "both.yaml")
 
 

@@ -51,8 +51,8 @@ SPECS = {f"{path.parent.name}/{path.name}": path for path in bundled_specs()}
 TEXTS = {name: path.read_text() for name, path in SPECS.items()}
 DATA = {name: yaml.safe_load(text) for name, text in TEXTS.items()}
 # Building is seconds for the legged robots and 0.1 s for the arms: the sample leans on the arms.
-BUILD_SPECS = ["manipulator_linear/spec.yaml", "fourbar_arm/spec.yaml"] * 3 + ["quadruped_servo/spec.yaml"] * 2 + ["quadruped_linear/fast.yaml", "tetrabot/rolling.yaml"]
-PLAN_SPEC = "quadruped_servo/spec.yaml"  # its gait, written out as a plan file, is what gets mutated
+BUILD_SPECS = ["manipulator_linear/spec.yaml", "fourbar_arm/spec.yaml"] * 3 + ["quadruped_servo/paper.yaml"] * 2 + ["quadruped_linear/fast.yaml", "tetrabot/rolling.yaml"]
+PLAN_SPEC = "quadruped_servo/paper.yaml"  # its gait, written out as a plan file, is what gets mutated
 REFERENCE_SPEC = "tetrabot/both.yaml"  # its tasks refer to rolling.yaml and walking.yaml
 
 WRONG_TYPES = ["text", "", [], {}, [1, "a"], {"x": 1}, True, None, 3, -7.5, "\ud800", "a\nb", "[/] x" * 3, "x" * 5000]

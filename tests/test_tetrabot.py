@@ -219,7 +219,7 @@ def test_an_unbalanceable_roll_is_a_one_line_task_error():
 
 
 def test_com_margin_on_a_walk_moves_the_base_horizontally_until_every_frame_has_the_margin():
-    data = yaml.safe_load(bundled_spec("quadruped_servo").read_text())
+    data = yaml.safe_load(bundled_spec("quadruped_servo", "paper.yaml").read_text())
     plain = comorph.problem_from_spec(comorph.parse_spec(data))
     robot, design = plain.robot, plain.robot.design_values
     before = centre_of_mass_margin(robot, plain.plan, plain.layout.q(plain.initial_guess()), design)

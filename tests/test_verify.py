@@ -374,7 +374,8 @@ def test_simulate_writes_its_figures_to_simulation_json(manipulator_run):
 
 @pytest.mark.slow
 def test_the_servo_quadruped_run_is_verified_with_its_replay(tmp_path):
-    """End to end on a legged run: the dense check, the replay's figures, the legged replay tolerance."""
+    """End to end on a legged run of the bundled (continuous-time) walk: the dense check, the
+    replay's figures, the legged replay tolerance; both points hold."""
     run = comorph.Run.from_spec(bundled_spec("quadruped_servo"))
     run.optimize(comorph.OptimizeOptions(iterations=2), directory=tmp_path / "quadruped")
     record = run.verify()
@@ -383,3 +384,4 @@ def test_the_servo_quadruped_run_is_verified_with_its_replay(tmp_path):
         assert {"friction_cone", "unilateral_contact", "foot_clearance", "stance_foot_height"} <= set(point["limits"])
         assert point["dense_peak"] == pytest.approx(point["predicted_peak"], rel=0.05)
         assert isinstance(point["replay_fell"], bool) and point["replay_peak"] > 0
+        assert point["holds"], point["worst_violation"]

@@ -3,7 +3,7 @@
 # (thigh 8 cm, shin 16 cm), each rear leg a hip-roll, hip, knee and ankle servo (thigh, shin
 # and foot 8 cm each): 14 servos (the paper's Table 1), 3.7 N m stall torque. Left and right
 # legs share their lengths (five design parameters). The task is one cycle of a statically
-# stable walk, one foot in swing at a time, in 13 frames.
+# stable walk in 4 s, one foot in swing at a time, in 13 frames; paper.yaml is the paper's 2 s one.
 name: quadruped_servo
 gravity: [0.0, 0.0, -9.81]
 base: {name: body, type: floating, length: 0.20, width: 0.10, height: 0.05, mass: 0.6}
@@ -150,12 +150,14 @@ actuator_groups:
   rear: [lh_hip_roll_servo, lh_hip_servo, lh_knee_servo, lh_ankle_servo, rh_hip_roll_servo, rh_hip_servo, rh_knee_servo, rh_ankle_servo]
 
 task:
-  # The paper's transcription (the motion at its frames only): this 2 s walk hands one foot's
-  # support to the next at a single frame, which the continuous curve cannot balance; the README's
-  # "Legged plans" gives the 4 s walk with four-foot support that runs in the default hermite one.
-  transcription: frames
+  # Continuous time (the default hermite transcription). The paper's 2 s walk (paper.yaml) hands
+  # one foot's support to the next at a single frame, which the continuous curve cannot balance;
+  # this walk takes 4 s, holds all four feet down for a third of each foot's slot, keeps the
+  # zero-moment point 1 cm inside the support, and checks the physics at 5 points inside every
+  # interval (at 3 a stance foot drifted 2.2 mm off the ground between them).
   frames: 13
-  duration: 2.0
+  duration: 4.0
+  collocation: 5
   cyclic: true
   friction_coefficient: 0.8
   initial_pose_deg: [0, -60, -60, 0, -60, -60, 0, -60, -60, 60, 0, -60, -60, 60]
@@ -167,3 +169,5 @@ task:
     sway: 0.015
     order: [lh_foot, lf_foot, rh_foot, rf_foot]
     footholds: {lf_foot: [0.10, 0.05], rf_foot: [0.10, -0.05], lh_foot: [-0.10, 0.05], rh_foot: [-0.10, -0.05]}
+    four_foot_support: 0.333333
+    com_margin: 0.01

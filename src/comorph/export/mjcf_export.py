@@ -60,6 +60,12 @@ from comorph.model.spatial import rotation_quaternion
 
 DEFAULT_TIMESTEP = 0.001  # s
 FOOT_RADIUS = 0.005  # m: contact sphere of a foot
+# Time constant of the foot-ground contact (MuJoCo's solref). MuJoCo's default, 20 ms, let the servo
+# quadruped's loaded feet sink 1.2 mm on average (2.2 mm at most) into the ground, more than the
+# verification's 1 mm for a foot: the body rode that much low and a swing foot planned a millimetre
+# above the ground landed 0.13 s early. At 1 ms they sink 0.01 mm. Never below two physics steps,
+# the stiffest MuJoCo keeps stable.
+FOOT_CONTACT_TIME_CONSTANT = 0.001  # s
 BAR_MASS = 1e-6  # kg: each four-bar bar (massless in comorph)
 BAR_RADIUS = 0.004  # m: drawn size of a bar
 LINKAGE_ARMATURE = 1e-3  # kg m^2 on both hinges of a four-bar (see the module docstring)
@@ -121,7 +127,10 @@ def mjcf_text(robot: Robot, design: np.ndarray, timestep: float = DEFAULT_TIMEST
     ET.SubElement(root, "compiler", {"angle": "radian", "inertiafromgeom": "false", "autolimits": "true"})
     ET.SubElement(root, "option", {"timestep": number(timestep), "gravity": vector(bodies.gravity)})
     default = ET.SubElement(root, "default")
-    ET.SubElement(default, "geom", {"contype": "0", "conaffinity": "0", "rgba": "0.6 0.65 0.75 1"})
+    geom_default = {"contype": "0", "conaffinity": "0", "rgba": "0.6 0.65 0.75 1"}
+    if contacts is not None:  # only the feet and the ground collide; MuJoCo mixes a pair's solref, so both get it
+        geom_default["solref"] = vector([max(FOOT_CONTACT_TIME_CONSTANT, 2 * timestep), 1.0])
+    ET.SubElement(default, "geom", geom_default)
     ET.SubElement(default, "site", {"size": "0.008", "rgba": "0.9 0.4 0.1 1"})
     worldbody = ET.SubElement(root, "worldbody")
     feet = list(contacts.feet) if contacts is not None else []
