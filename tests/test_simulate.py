@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 import comorph
+from comorph.examples import bundled_spec
 from comorph.replay.replay_reference import reference_motion
 from comorph.replay.simulate import SimulationOptions, pearson, simulate
-from conftest import FOURBAR_ARM, QUADRUPED_SERVO
+from conftest import FOURBAR_ARM
 
 TRACKING_TOLERANCE_M = 0.5e-3  # hand to target at every frame, with feed-forward
 
@@ -128,7 +129,9 @@ def test_fourbar_arm_replay_tracks_through_the_simulated_linkage(fourbar_replays
 
 @pytest.fixture(scope="module")
 def quadruped_problem():
-    return comorph.problem_from_spec(comorph.load_spec(QUADRUPED_SERVO))
+    # the bundled walk, made for continuous time (the paper's 2 s frame walk tilts 27 degrees
+    # with MuJoCo's soft default contacts and falls with the exported 1 ms ones)
+    return comorph.problem_from_spec(comorph.load_spec(bundled_spec("quadruped_servo")))
 
 
 @pytest.fixture(scope="module")
@@ -151,24 +154,26 @@ def test_servo_quadruped_walks_its_cycle_without_falling(quadruped_replays, quad
     robot = quadruped_problem.robot
     assert not report.fell, report.fell_reason
     assert report.timestep <= 1e-4  # contacts take the fine default step
-    # Measured 94 / 83 mm and 27 / 24 degrees (initial / 5 iterations) on the joint spline.
-    assert report.base_error_max < 0.12 and report.base_tilt_max < np.deg2rad(29)
-    assert report.end_effector_error_max < 0.06  # measured 46 / 40 mm
+    # Measured 1.5 mm and 0.1 degrees at the start (the paper's frame walk: 94 mm and 27 degrees).
+    assert report.base_error_max < 0.01 and report.base_tilt_max < np.deg2rad(2)
+    assert report.end_effector_error_max < 0.01  # measured 1.4 mm
     assert report.trace.base_height_ratio.min() > 0.9
     assert set(report.peak_simulated_force) == set(robot.actuator_names) == set(report.correlation)
     assert all(np.isfinite(list(report.correlation.values())))
-    assert report.mean_correlation > 0.15  # measured 0.22 / 0.23
+    assert report.mean_correlation > 0.9  # measured 0.997 at the start (0.22 on the frame walk)
     assert np.allclose(report.trace.q[0], report.trace.q_reference[0], rtol=0, atol=1e-12)  # starts on the plan (through a quaternion)
 
 
 def test_servo_quadruped_needs_its_feed_forward(quadruped_replays):
-    """PD alone on stiff servos tilts the body over (measured 70 degrees against 27 with the
-    forces); it drifts more than twice as far before it falls."""
+    """PD alone on the servos lets the slow continuous walk sag: measured 7.8 mm of base drift and
+    1.1 degrees of tilt against 1.5 mm and 0.1 degrees with the forces, joints 28 mrad off
+    against 1.8, torque correlation 0.75 against 0.997 (the paper's 2 s frame walk fell)."""
     with_forces, without = quadruped_replays["initial", True], quadruped_replays["initial", False]
-    assert without.fell and not with_forces.fell
-    assert without.base_error_max > 2 * with_forces.base_error_max
-    assert without.base_tilt_max > 2 * with_forces.base_tilt_max
-    assert without.mean_correlation < with_forces.mean_correlation
+    assert not with_forces.fell
+    assert without.base_error_max > 3 * with_forces.base_error_max
+    assert without.base_tilt_max > 5 * with_forces.base_tilt_max
+    assert without.joint_error_max > 5 * with_forces.joint_error_max
+    assert without.mean_correlation < with_forces.mean_correlation - 0.1
 
 
 def test_legged_reference_is_the_motion_curve_and_passes_the_frames(quadruped_problem):

@@ -150,8 +150,9 @@ def test_every_actuator_has_a_servo_or_an_actuator_rod_coloured_by_its_load(exam
 def test_contact_arrows_only_at_stance_feet(example):
     problem, x, scene = example
     robot, plan = problem.robot, problem.plan
-    forces = problem.layout.contact_forces(x)
-    stance = problem.layout.stance
+    frame_nodes = problem.transcription.node_of_frame  # forces are per node; the scene shows the frames
+    forces = problem.layout.contact_forces(x)[frame_nodes]
+    stance = problem.layout.stance[frame_nodes]
     for i, q in enumerate(problem.layout.q(x)):
         feet = robot.end_effector_positions(q, problem.layout.design(x)).full().reshape(-1, 3)
         arrows = scene.motions[0].frames[i].arrows

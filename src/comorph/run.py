@@ -111,7 +111,10 @@ class Run:
                 return OptimizeResult(start, start, [], StopReason.STALLED, f"{previous[-1].request}: {previous[-1].message}")
             if done >= options.iterations:
                 return OptimizeResult(start, start, [], StopReason.ITERATION_LIMIT, "")
-            return optimize(self.problem, start, dataclasses.replace(options, iterations=options.iterations - done), on_iteration=lambda r, x: callback(dataclasses.replace(r, iteration=r.iteration + done), x))
+            return optimize(
+                self.problem, start, dataclasses.replace(options, iterations=options.iterations - done), on_iteration=lambda r, x: callback(dataclasses.replace(r, iteration=r.iteration + done), x),
+                after=previous[-1] if previous else None,
+            )
 
         def numbered_on(result: OptimizeResult) -> OptimizeResult:
             history = previous + [dataclasses.replace(r, iteration=r.iteration + done) for r in result.history]

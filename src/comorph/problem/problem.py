@@ -314,14 +314,20 @@ class CoDesignProblem(ProblemEvaluation):
     def _smooth_knot_derivatives(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Knot velocities and accelerations of a C2 cubic spline through the IK frames (stance feet
         then held in place between frames), scaled toward zero (a monotone blend between frames)
-        until every limit holds between the frames too."""
+        until every limit holds between the frames too; if none does, the scale whose curve misses
+        the limits least (the restoration starts from it)."""
         spline = QuinticTrajectory.from_positions(self.plan.times, q, cyclic=self.plan.cyclic)
+        best, best_violation = x, np.inf
         for scale in (1.0, 0.75, 0.5, 0.25, 0.125, 0.0):
+            x = x.copy()
             x[self.layout.v_index], x[self.layout.a_index] = scale * spline.v, scale * spline.a
             x = self.retract_between_frames(x)
-            if self.inequality_violation(x) <= 0.0:
-                break
-        return x
+            violation = self.inequality_violation(x)
+            if violation <= 0.0:
+                return x
+            if violation < best_violation:
+                best, best_violation = x, violation
+        return best
 
     def retract_between_frames(self, x: np.ndarray) -> np.ndarray:
         """x with its knot velocities and accelerations changed as little as possible so the rows

@@ -70,26 +70,26 @@ def optimize(
     x0: np.ndarray,
     options: OptimizeOptions = OptimizeOptions(),
     on_iteration: Callable[[IterationRecord, np.ndarray], None] | None = None,
+    after: IterationRecord | None = None,
 ) -> OptimizeResult:
     """Run edit steps from x0; every accepted point is retracted and re-checked before it counts. In
     force and motion modes a step counts only if the objective (options.objective, else the spec's)
-    falls and every bound of it holds."""
+    falls and every bound of it holds. `after`: the last record of the run this one continues
+    (a resumed run), whose step the first iteration starts from."""
     objective = check_starting_point(problem, x0, options)
     strategy = make_strategy(options.mode, problem, options.parameter, options.delta, options.rate, options.strategy, objective)
     x = x0.copy()
     history: list[IterationRecord] = []
-    stiffness, scale = 1.0, 1.0
+    stiffness, scale = next_start(after.design_stiffness, after.scale) if after is not None else (1.0, 1.0)
     for iteration in range(1, options.iterations + 1):
         request = strategy.request(problem, x)
         outcome = take_step(problem, x, request, options, objective, design_stiffness=stiffness, start_scale=scale)
-        # The next iteration starts where this one's step was accepted, a little bolder: twice
-        # the share (up to all of it), a tenth of the design stiffness. A step that needed
-        # halving then costs one or two retractions, not a fresh descent from the full request.
-        stiffness, scale = relaxed_stiffness(outcome), min(1.0, 2.0 * outcome.scale)
         if outcome.x is None:
             return OptimizeResult(x0, x, history, outcome.failure, stop_message(request.description, outcome.message))
+        stiffness, scale = next_start(outcome.design_stiffness, outcome.scale)
         x = outcome.x
         record = point_record(problem, x, iteration, request.description, outcome.fraction, outcome.message, outcome.timings)
+        record = dataclasses.replace(record, design_stiffness=outcome.design_stiffness, scale=outcome.scale)
         history.append(record)
         if on_iteration is not None:
             on_iteration(record, x)
@@ -123,9 +123,11 @@ STIFFNESS_FACTOR = 10.0
 MAX_DESIGN_STIFFNESS = 1e4
 
 
-def relaxed_stiffness(outcome: StepOutcome) -> float:
-    """The stiffness to start the next iteration with: a tenth of this one's (at least 1)."""
-    return max(1.0, outcome.design_stiffness / STIFFNESS_FACTOR)
+def next_start(design_stiffness: float, scale: float) -> tuple[float, float]:
+    """The stiffness and share the next iteration starts from, after a step accepted with these:
+    a tenth of the stiffness (at least 1) and twice the share (up to all of it). A step that needed
+    halving then costs one or two retractions, not a fresh descent from the full request."""
+    return max(1.0, design_stiffness / STIFFNESS_FACTOR), min(1.0, 2.0 * scale)
 
 
 def take_step(

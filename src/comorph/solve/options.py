@@ -119,6 +119,10 @@ class IterationRecord:
     design: dict[str, float]
     timings: dict[str, float] = field(default_factory=dict)
     objectives: dict[str, float] = field(default_factory=dict)  # peak, rms, work and mass at the accepted point
+    # The accepted step's design-weight multiplier and the share of the request it was solved for
+    # (optimize starts the next iteration from them; a resumed run reads them back).
+    design_stiffness: float = 1.0
+    scale: float = 1.0
 
 
 @dataclass
