@@ -1,6 +1,7 @@
 """Algorithm 1 end to end: every accepted iteration is re-checked independently, from the spec
 alone with a Pinocchio twin (pinocchio_reference), not with the problem's own residuals."""
 
+import dataclasses
 import importlib
 from functools import cache
 
@@ -214,3 +215,18 @@ def test_a_retraction_past_a_stroke_end_is_rejected_and_the_step_halved(manipula
         before = accepted[index]
     assert events == []
     assert len(rejected_violations) >= 3 and max(rejected_violations) > 1e-3  # the step really overshot, by millimetres
+
+
+def test_a_continued_run_starts_from_the_stiffness_and_share_its_last_step_reached(manipulator, manipulator_x0):
+    """What a resumed run does: the first iteration after a record accepted at 1/4 of its request
+    with the design 100x stiffer starts at twice that share and a tenth of that stiffness; a fresh
+    run starts from the whole request with the user's weights."""
+    from comorph.solve.optimize import next_start, point_record
+
+    fresh = optimize(manipulator, manipulator_x0, OptimizeOptions(iterations=1)).history[0]
+    assert fresh.scale == 1.0 and fresh.design_stiffness == 1.0 and fresh.fraction == 1.0
+    after = dataclasses.replace(point_record(manipulator, manipulator_x0, 7), design_stiffness=100.0, scale=0.25)
+    assert next_start(after.design_stiffness, after.scale) == (10.0, 0.5)
+    continued = optimize(manipulator, manipulator_x0, OptimizeOptions(iterations=1), after=after).history[0]
+    assert continued.scale <= 0.5 and continued.fraction <= 0.5 and continued.design_stiffness >= 10.0
+    assert "twice the last iteration's share" in continued.message or "retraction failed" in continued.message
