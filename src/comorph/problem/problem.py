@@ -184,7 +184,8 @@ class CoDesignProblem(ProblemEvaluation):
         # Strokes first (always there, maybe empty; `stroke.values` gives the lengths), then four-bar limits.
         # The Hermite curve also keeps every actuator away from a dead centre (least moment arms).
         limits = actuator_limits(robot, include_moment_arms=self.layout.derivative_knots)
-        self.stroke, *fourbar_limits = [ActuatorLimitBounds(robot, self.layout, self.stencil, labels, limit) for limit in limits]
+        # Strokes at the nodes: the records' actuator lengths (and the limit itself for frames).
+        self.stroke = ActuatorLimitBounds(robot, self.layout, self.stencil, labels, limits[0])
         # Limits of the actuators' geometry (strokes, moment arms, four-bar margins, actuator speeds)
         # are not linear in the knots, so no hull bounds them between points: they hold at the
         # check points, CHECK_REFINEMENT times as dense as the nodes (a smooth function's excess
@@ -200,7 +201,7 @@ class CoDesignProblem(ProblemEvaluation):
             check_labels = [check.node_label(n) for n in range(check.nodes)]
             checked_limits = [ActuatorLimitBounds(robot, self.layout, self.check_stencil, check_labels, limit) for limit in limits]
         else:
-            checked_limits = [self.stroke, *fourbar_limits]
+            checked_limits = [self.stroke, *(ActuatorLimitBounds(robot, self.layout, self.stencil, labels, limit) for limit in limits[1:])]
         self._check_labels = check_labels
         # Kinematic sets: residuals of q alone at each frame, which the retraction solves for q.
         self.kinematic_sets = [self.tracking]
