@@ -5,7 +5,9 @@ points next to it have), and a start that is valid at every collocation point.""
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 import yaml
@@ -17,6 +19,8 @@ from comorph.plan.balance import support_halfplanes
 from comorph.plan.from_spec import plan_from_spec
 from comorph.plan.gaits import gait_plan
 from comorph.plan.inverse_kinematics import inverse_kinematics
+from comorph.plan.motion_plan import MotionPlan
+from comorph.problem.contact_sets import STANCE_TOLERANCE
 from comorph.solve.edit_step import Linearization, inequality_margins
 from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
@@ -163,3 +167,90 @@ def test_the_active_set_settles_where_unrefined_passes_cycle(monkeypatch):
     result = comorph.optimize(problem, problem.initial_guess(), comorph.OptimizeOptions(iterations=3))
     assert len(result.history) == 3
     assert problem.constraint_error(result.x) < 1e-6 and problem.inequality_violation(result.x) <= 1e-9
+
+
+def test_a_foot_carries_no_force_at_the_frame_where_it_lifts_off_or_touches_down():
+    """On the curve a foot leaves the ground just after its lift-off frame, so its force must have
+    fallen to zero there while it still stood (else the force between that frame and the next
+    collocation point loads a foot in the air); a cyclic plan wraps around its last frame."""
+    stance = {"a": np.array([1, 1, 0, 1, 1], dtype=bool), "b": np.array([0, 1, 1, 1, 0], dtype=bool)}
+    plan = MotionPlan(frames=5, dt=0.1, targets={}, initial_pose=None, contacts=stance)
+    assert np.array_equal(plan.continuous_support(), np.array([[1, 0], [0, 0], [0, 1], [0, 0], [1, 0]], dtype=bool))
+    cyclic = MotionPlan(frames=5, dt=0.1, targets={}, initial_pose=None, contacts={"a": np.array([1, 1, 1, 0, 1], dtype=bool)}, cyclic=True)
+    # Frame 0 is frame 4 one period on: the foot lands there from its swing over interval 3.
+    assert cyclic.continuous_support()[:, 0].tolist() == [False, True, False, False, False]
+    problem = comorph.problem_from_spec(bundled_spec("quadruped_servo"))
+    layout, transcription = problem.layout, problem.transcription
+    frames = transcription.node_of_frame
+    carried = layout.contact_force_index[frames] >= 0  # (frames, feet, 3)
+    assert np.array_equal(carried.all(axis=-1), problem.plan.continuous_support())
+    # Each foot lifts off and lands once a cycle; lh_foot lifts off at frame 0, which is frame 12 too.
+    assert (problem.plan.stance() & ~problem.plan.continuous_support()).sum() == 9
+
+
+def test_the_stance_check_rows_are_the_feet_on_the_curve_between_the_collocation_points():
+    """stance_between_points: at every check point inside a stance interval that is not a
+    collocation point, the margins tolerance -+ (foot - foothold) of each coordinate, with the foot
+    evaluated on the motion's own curve (QuinticTrajectory) independently of the rows' stencil."""
+    problem = comorph.problem_from_spec(bundled_spec("quadruped_servo"))
+    rows = next(s for s in problem.inequalities.sets if s.name == "stance_between_points")
+    x = problem.initial_guess()
+    rng = np.random.default_rng(3)
+    x[problem.layout.a_index] += 0.2 * rng.standard_normal(problem.layout.a_index.shape)  # bend the curve between points
+    design = problem.layout.design(x)
+    plan, robot = problem.plan, problem.robot
+    check_times = problem.transcription.refined(problem.check_refinement).node_times
+    node_times = problem.transcription.node_times
+    interval = np.minimum(np.searchsorted(plan.times, check_times, side="right") - 1, plan.frames - 2)
+    inside = ~np.isclose(check_times[:, None], node_times[None, :], atol=1e-9).any(axis=1)
+    curve = problem.motion_curve(x)
+    q, _, _ = curve.evaluate(check_times)
+    expected = []
+    stance = plan.stance()
+    for n in np.flatnonzero(inside):
+        k = interval[n]
+        for c, foot in enumerate(plan.contact_names):
+            if stance[k, c] and stance[k + 1, c]:
+                e = robot.end_effector_names.index(foot)
+                point = robot.end_effector_positions(q[n], design).full().ravel()[3 * e : 3 * e + 3]
+                offset = point - plan.targets[foot][k]
+                expected.append(np.column_stack([STANCE_TOLERANCE + offset, STANCE_TOLERANCE - offset]).ravel())
+    assert np.allclose(rows.calc(x), np.concatenate(expected), atol=1e-10)
+    assert rows.calc(x).min() < 0.0 < rows.calc(problem.initial_guess()).min()  # the bent curve is caught, the start is not
+
+
+def test_the_contact_rows_between_frames_have_exact_derivatives_and_symbolic_twins():
+    """The stance and swing rows of a legged Hermite problem (2524 variables: directions, not every
+    column, against central differences; the design columns one by one), and their SX expressions
+    (the NLP's) equal to their values."""
+    problem = comorph.problem_from_spec(bundled_spec("quadruped_servo"))
+    rng = np.random.default_rng(7)
+    x = problem.initial_guess() + 1e-3 * rng.standard_normal(problem.layout.size)
+    symbol = ca.SX.sym("x", problem.layout.size)
+    names = ("stance_contact", "stance_between_points", "swing_clearance")
+    sets = [s for s in (*problem.equalities.sets, *problem.inequalities.sets) if s.name in names]
+    assert sorted(s.name for s in sets) == sorted(names)
+    design = [np.eye(problem.layout.size)[k] for k in problem.layout.design_index]
+    for rows in sets:
+        J = rows.jacobian(x, problem.layout.size)
+        for d in [rng.standard_normal(problem.layout.size) for _ in range(3)] + design:
+            numeric = (rows.calc(x + 1e-6 * d) - rows.calc(x - 1e-6 * d)) / 2e-6
+            assert np.abs(J @ d - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max()), rows.name
+        twin = ca.Function("rows", [symbol], [rows.expression(symbol)])
+        assert np.allclose(twin(x).full().ravel(), rows.calc(x), rtol=0, atol=1e-12), rows.name
+
+
+@pytest.mark.slow
+def test_a_step_from_a_point_a_little_off_its_rows_is_not_rejected_for_missing_them_by_as_much():
+    """The linear quadruped's continuous walk where a run stopped at 1351 N (82 iterations): its
+    residuals are up to 4e-5 m (base tracking; accepted, E = 3.6e-8), and its KKT solves no
+    longer refine below 1e-6, so every minimax step missed the linearised rows by 1.0e-6 and was
+    rejected at every share down to 1.6 %. A step may miss them by as much as the point already
+    does (the retraction removes both): it goes on lowering the peak."""
+    problem = comorph.problem_from_spec(bundled_spec("quadruped_linear", "slow_continuous.yaml"))
+    x = np.load(Path(__file__).parent / "data" / "linear_continuous_walk_at_1351N.npy")
+    assert np.abs(problem.equalities.calc(x)).max() > 1e-5 and is_valid_start(problem, x)
+    result = comorph.optimize(problem, x, comorph.OptimizeOptions(iterations=2))
+    assert len(result.history) == 2, result.message
+    assert problem.peak_actuator_force(result.x) < problem.peak_actuator_force(x) - 10.0
+    assert is_valid_start(problem, result.x)

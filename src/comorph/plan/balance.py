@@ -51,12 +51,8 @@ def stance_points(plan: MotionPlan, frame: int) -> np.ndarray:
     the frame transcription, the feet in stance at the frame. On the Hermite curve, only the feet
     in stance over both intervals next to it: a foot lifts off (or touches down) at the frame
     itself, and the collocation points just after (before) it must be balanced without that foot."""
-    def supporting(name: str) -> bool:
-        stance = plan.contacts[name]
-        if plan.transcription != "hermite":
-            return bool(stance[frame])
-        return bool(stance[max(frame - 1, 0) : frame + 2].all())
-    return np.array([plan.targets[name][frame, :2] for name in plan.contact_names if supporting(name)])
+    support = plan.stance() if plan.transcription != "hermite" else plan.continuous_support()
+    return np.array([plan.targets[name][frame, :2] for c, name in enumerate(plan.contact_names) if support[frame, c]])
 
 
 def centre_of_mass_margin(robot: Robot, plan: MotionPlan, q: np.ndarray, design: np.ndarray) -> np.ndarray:

@@ -46,6 +46,20 @@ class MotionPlan:
             return np.zeros((self.frames, 0), dtype=bool)
         return np.column_stack([self.contacts[name] for name in self.contact_names])
 
+    def continuous_support(self) -> np.ndarray:
+        """(frames, n_contacts) booleans: the feet that carry the robot at each frame of a
+        continuous curve, in stance over both intervals next to the frame. A foot that lifts off
+        (touches down) at a frame leaves the ground just after (before) it, so it carries no force
+        at the frame itself: its force has fallen to zero while it still stood, and the
+        collocation points next to the frame are balanced without it. A cyclic plan wraps around
+        (its last frame is its first one period later)."""
+        stance = self.stance()
+        if not stance.size:
+            return stance
+        before = np.vstack([stance[-2:-1] if self.cyclic else stance[:1], stance[:-1]])
+        after = np.vstack([stance[1:], stance[1:2] if self.cyclic else stance[-1:]])
+        return stance & before & after
+
 
 def finite_difference_operators(frames: int, dt: float, cyclic: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(D1, D2), each (frames, frames): qd = D1 @ q and qdd = D2 @ q, frame by frame.

@@ -1,6 +1,7 @@
 """Contacts between frames (Hermite transcription): a foot in stance stays where it stands at every
-collocation point of its stance, and a foot in swing stays above the ground at every collocation
-point of its swing. At the frames the plan's foot targets already say both."""
+collocation point of its stance (exactly) and at every check point between them (within
+STANCE_TOLERANCE), and a foot in swing stays above the ground at every collocation point of its swing.
+At the frames the plan's foot targets already say both."""
 
 from __future__ import annotations
 
@@ -15,6 +16,11 @@ from comorph.problem.residuals import contact_point_rows
 from comorph.problem.sets import ConstraintSet, frame_blocks
 from comorph.problem.transcription import NodeStencil, Transcription, weighted_sum
 
+# How far (m, each axis) a stance foot may move off its foothold at a check point between the
+# collocation points: half the verification's 1 mm, so the curve between check points keeps
+# room (a smooth excess falls with the square of the spacing).
+STANCE_TOLERANCE = 0.5e-3
+
 
 class _FootRows(ConstraintSet):
     """Rows that read one coordinate of one foot at one interior node: value and Jacobian through
@@ -27,7 +33,7 @@ class _FootRows(ConstraintSet):
         self.row_coordinate = np.array([3 * r[1] + r[2] for r in rows], dtype=int)
         self.rows = len(rows)
         points = robot.end_effector_expression[contact_point_rows(robot, plan)] if plan.contact_names else ca.SX(0, 1)
-        self.nodes = layout.nodes
+        self.nodes = stencil.position_index.shape[0]
         q, p = robot.q, robot.p
         self._points = ca.Function("feet", [q, p], [points])
         self._diff = ca.Function("feet_diff", [q, p], [points, ca.densify(ca.jacobian(points, q)), ca.densify(ca.jacobian(points, p))]).map(self.nodes)
@@ -56,7 +62,38 @@ class _FootRows(ConstraintSet):
         d_q = frame_blocks(out[1], self.nodes)[self.row_node, self.row_coordinate]  # (rows, nq)
         d_p = frame_blocks(out[2], self.nodes)[self.row_node, self.row_coordinate]
         weights = self.stencil.position_weights[self.row_node]  # (rows, width)
-        return values, (weights[:, :, None] * d_q[:, None, :]).reshape(self.rows, -1), d_p
+        return values, (weights[:, :, None] * d_q[:, None, :]).reshape(len(self.row_node), -1), d_p
+
+    # Rows against a foothold (subclasses set self.targets and self.axes): the foot's coordinate
+    # minus its kappa-scaled foothold, and its Jacobian entries in the order of _offset_pattern.
+
+    def _offset_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        parts = [self._q_pattern, self._p_pattern]
+        if self.layout.plan_scale:
+            parts.append((np.arange(len(self.row_node)), self.layout.plan_scale_index[self.axes]))
+        return np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts])
+
+    def _offsets(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, d_q, d_p = self._positions(x)
+        kappa = self.layout.kappa(x)[self.axes]
+        entries = [d_q.ravel(), d_p.ravel()]
+        if self.layout.plan_scale:
+            entries.append(-self.targets)
+        return values - kappa * self.targets, np.concatenate(entries)
+
+    def _symbolic_offsets(self, x: ca.SX) -> ca.SX:
+        kappa = x[self.layout.plan_scale_index.tolist()] if self.layout.plan_scale else ca.DM.ones(3)
+        scale = ca.vertcat(*[kappa[int(a)] for a in self.axes])
+        return self._symbolic_values(x) - scale * self.targets
+
+
+def _footholds(robot: Robot, plan: MotionPlan, transcription: Transcription, row_node: np.ndarray, row_coordinate: np.ndarray) -> np.ndarray:
+    """Each row's foothold coordinate (unscaled): the foot's target at the frame its stance
+    interval starts from."""
+    if not len(row_node):
+        return np.zeros(0)
+    targets = target_vector(robot, plan)[:, contact_point_rows(robot, plan)]  # (frames, 3 * feet)
+    return targets[transcription.node_interval[row_node], row_coordinate]
 
 
 class StanceContact(_FootRows):
@@ -68,35 +105,61 @@ class StanceContact(_FootRows):
     def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, transcription: Transcription):
         stance = layout.stance
         frame = transcription.frame_of_node
-        interval = transcription.node_interval
         rows = [(n, c, a) for n in np.flatnonzero(frame < 0) for c in np.flatnonzero(stance[n]) for a in range(3)]
         super().__init__(robot, plan, layout, stencil, rows)
-        targets = target_vector(robot, plan)[:, contact_point_rows(robot, plan)]  # (frames, 3 * feet)
-        # The foothold: the foot's target at the frame its stance interval starts from.
-        self.targets = targets[interval[self.row_node], self.row_coordinate] if self.rows else np.zeros(0)
+        self.targets = _footholds(robot, plan, transcription, self.row_node, self.row_coordinate)
         self.axes = self.row_coordinate % 3
-        parts = [self._q_pattern, self._p_pattern]
-        if layout.plan_scale:
-            parts.append((np.arange(self.rows), layout.plan_scale_index[self.axes]))
-        self.pattern = (np.concatenate([r for r, _ in parts]), np.concatenate([c for _, c in parts]))
+        self.pattern = self._offset_pattern()
 
     def expression(self, x: ca.SX) -> ca.SX:
         """The residual as SX of a symbolic x (for the NLP)."""
+        return self._symbolic_offsets(x) if self.rows else ca.SX(0, 1)
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._offsets(x) if self.rows else (np.zeros(0), np.zeros(0))
+
+
+class StanceBetweenPoints(_FootRows):
+    """A stance foot within STANCE_TOLERANCE of its foothold, on each axis, at every check point
+    of its stance that is not a collocation point (StanceContact holds it exactly there): two
+    margins per coordinate, tolerance + (p - foothold) and tolerance - (p - foothold). Without
+    them a foot held at the points drifts between them on slow, heavy intervals."""
+
+    name = "stance_between_points"
+
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, check: Transcription, node_times: np.ndarray, labels: list[str]):
+        # stencil, check: the check points' (Transcription.refined); node_times: the collocation nodes'.
+        stance = check.node_stance(plan.stance())  # inside intervals only: in stance at both ends
+        at_node = np.isclose(check.node_times[:, None], node_times[None, :], rtol=0.0, atol=1e-9).any(axis=1)
+        points = np.flatnonzero((check.frame_of_node < 0) & ~at_node)
+        rows = [(n, c, a) for n in points for c in np.flatnonzero(stance[n]) for a in range(3)]
+        super().__init__(robot, plan, layout, stencil, rows)
+        self.targets = _footholds(robot, plan, check, self.row_node, self.row_coordinate)
+        self.axes = self.row_coordinate % 3
+        self.rows = 2 * len(rows)  # lower then upper margin of each coordinate
+        names = plan.contact_names
+        within = f"stance foot within {STANCE_TOLERANCE * 1e3:g} mm of its foothold"
+        self.labels = [f"{names[c]} {'xyz'[a]} at {labels[n]} ({within}, {side})" for n, c, a in rows for side in ("from below", "from above")]
+        rows_of, columns = self._offset_pattern()
+        # Row 2i is coordinate i's lower margin, 2i + 1 its upper one.
+        self.pattern = (np.concatenate([2 * rows_of, 2 * rows_of + 1]), np.concatenate([columns, columns]))
+
+    def expression(self, x: ca.SX) -> ca.SX:
+        """The margins as SX of a symbolic x (for the NLP)."""
         if not self.rows:
             return ca.SX(0, 1)
-        kappa = x[self.layout.plan_scale_index.tolist()] if self.layout.plan_scale else ca.DM.ones(3)
-        scale = ca.vertcat(*[kappa[int(a)] for a in self.axes])
-        return self._symbolic_values(x) - scale * self.targets
+        offset = self._symbolic_offsets(x)
+        return ca.reshape(ca.horzcat(STANCE_TOLERANCE + offset, STANCE_TOLERANCE - offset).T, -1, 1)
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return self.calc_diff(x)[0]
 
     def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if not self.rows:
             return np.zeros(0), np.zeros(0)
-        values, d_q, d_p = self._positions(x)
-        kappa = self.layout.kappa(x)[self.axes]
-        entries = [d_q.ravel(), d_p.ravel()]
-        if self.layout.plan_scale:
-            entries.append(-self.targets)
-        return values - kappa * self.targets, np.concatenate(entries)
+        offset, entries = self._offsets(x)
+        margins = np.column_stack([STANCE_TOLERANCE + offset, STANCE_TOLERANCE - offset]).ravel()
+        return margins, np.concatenate([entries, -entries])
 
 
 class SwingClearance(_FootRows):
@@ -106,7 +169,7 @@ class SwingClearance(_FootRows):
     name = "swing_clearance"
 
     def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, transcription: Transcription, clearance: float, node_labels: list[str]):
-        stance = layout.stance
+        stance = transcription.node_stance(plan.stance())
         frame = transcription.frame_of_node
         up = int(np.argmax(np.abs(robot.gravity)))  # the vertical axis
         rows = [(n, c, up) for n in np.flatnonzero(frame < 0) for c in np.flatnonzero(~stance[n])]

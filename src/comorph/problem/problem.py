@@ -17,7 +17,7 @@ from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
 from comorph.plan.trajectory import MAX_POINTS_PER_INTERVAL, QuinticTrajectory, bernstein_weights
 from comorph.problem.banded_kkt import factorize_kkt, kkt_order, variable_stages
-from comorph.problem.contact_sets import StanceContact, SwingClearance
+from comorph.problem.contact_sets import StanceBetweenPoints, StanceContact, SwingClearance
 from comorph.problem.forces import solve_forces
 from comorph.problem.inequalities import (
     ActuatorForceLimits,
@@ -192,6 +192,7 @@ class CoDesignProblem(ProblemEvaluation):
         # between points falls with the square of their spacing).
         self.check_stencil, check_labels = self.stencil, labels
         self.check_refinement = 1  # check points per node spacing
+        check = self.transcription
         if self.layout.derivative_knots:
             # (fewer where the nodes are already nearly as dense as a curve's points may be)
             factor = max(1, min(CHECK_REFINEMENT, (MAX_POINTS_PER_INTERVAL + 1) // (self.transcription.points_per_interval + 1)))
@@ -227,7 +228,12 @@ class CoDesignProblem(ProblemEvaluation):
         if self.layout.n_contacts:
             inequalities.append(FrictionPyramid(plan, self.layout, labels))
             if self.layout.derivative_knots:
+                # Swing feet at the nodes: at the check points, the rows of a foot nearing the
+                # ground are so nearly dependent that the active set walks along them for hundreds
+                # of passes (the dense check still judges the curve between them).
                 inequalities.append(SwingClearance(robot, plan, self.layout, self.stencil, self.transcription, plan.swing_clearance, labels))
+                if self.check_refinement > 1:
+                    inequalities.append(StanceBetweenPoints(robot, plan, self.layout, self.check_stencil, check, self.transcription.node_times, check_labels))
         if plan.has_plan_scale:
             inequalities.append(PlanScaleBounds(plan, self.layout))
         if self.layout.derivative_knots:

@@ -102,16 +102,19 @@ class Transcription:
         """(nodes,) the interval k = [frame k, frame k + 1] a node lies in (a frame node: the one it starts)."""
         return self.collocation.interval
 
-    def node_stance(self, stance: np.ndarray) -> np.ndarray:
-        """(nodes, contacts) stance at every node from the per-frame schedule (frames, contacts): a
-        frame node as its frame; inside an interval, in stance only if both ends are, so every lift-off
-        and touch-down happens at a frame node and an interval holds at most one change per foot."""
+    def node_stance(self, stance: np.ndarray, support: np.ndarray | None = None) -> np.ndarray:
+        """(nodes, contacts) the feet that carry a force at every node, from the per-frame schedule
+        (frames, contacts). Inside an interval, a foot in stance at both ends, so every lift-off and
+        touch-down happens at a frame node and an interval holds at most one change per foot. A
+        frame node carries the feet of `support` (MotionPlan.continuous_support: a foot lifting
+        off or touching down at the frame carries none there); the frame's stance if not given."""
         if self.kind is TranscriptionKind.FRAMES:
             return stance
         k = self.node_interval
         inside = stance[k] & stance[k + 1]
         frame = self.frame_of_node
-        return np.where((frame >= 0)[:, None], stance[np.maximum(frame, 0)], inside)
+        at_frames = stance if support is None else support
+        return np.where((frame >= 0)[:, None], at_frames[np.maximum(frame, 0)], inside)
 
     def node_label(self, node: int) -> str:
         """A node in words for messages: 'frame 3' or 't = 0.412 s'."""
@@ -141,7 +144,7 @@ def plan_transcription(plan) -> Transcription:
 def motion_layout(robot, plan, motion_start: int | None = None, total_size: int | None = None) -> VariableLayout:
     """The variable layout of a robot performing a plan in the plan's transcription."""
     transcription = plan_transcription(plan)
-    stance = transcription.node_stance(plan.stance())
+    stance = transcription.node_stance(plan.stance(), plan.continuous_support())
     return VariableLayout(
         robot.np, plan.frames, robot.nq, robot.na, stance, plan.has_plan_scale, motion_start, total_size,
         node_count=transcription.nodes, derivative_knots=transcription.has_derivative_knots,

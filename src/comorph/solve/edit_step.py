@@ -31,6 +31,14 @@ STEP_EQUALITY_TOLERANCE = 1e-6
 STEP_INEQUALITY_TOLERANCE = 1e-7
 
 
+def equality_miss_allowed(r: np.ndarray) -> float:
+    """How far a step may leave the linearised equalities A dx = -r: STEP_EQUALITY_TOLERANCE, or
+    no further than the point already is off them (max |r|), whichever is larger. A point accepted
+    with residuals of 1e-5 (a legged curve near its optimum, whose KKT solves no longer refine
+    below that) would otherwise reject every step however small; the retraction removes both."""
+    return max(STEP_EQUALITY_TOLERANCE, float(np.abs(r).max(initial=0.0)))
+
+
 @dataclass(frozen=True)
 class StepWeights:
     """Diagonal of S (paper section 4.4): a large weight makes a variable reluctant to change."""
@@ -162,7 +170,7 @@ def solve_edit_step(
 
     def satisfies(u: np.ndarray, t: float) -> bool:
         """Whether scaled step u really satisfies the linearised constraints."""
-        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
+        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > equality_miss_allowed(lin.r):
             return False
         return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
 
@@ -187,7 +195,7 @@ def solve_edit_step(
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
+        if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > equality_miss_allowed(lin.r):
             return None
         if (-A2z @ dz - (h_in + in_y * t)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             return None

@@ -29,12 +29,12 @@ import scipy.sparse as sp
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import (
     REACHABLE_FRACTION_TIME_LIMIT,
-    STEP_EQUALITY_TOLERANCE,
     STEP_INEQUALITY_TOLERANCE,
     EditStep,
     Linearization,
     QPSolver,
     StepWeights,
+    equality_miss_allowed,
     inequality_margins,
     largest_reachable_fraction,
     solve_qp_quietly,
@@ -119,7 +119,7 @@ def solve_minimax_step(
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - b_eq).max(initial=0.0) > STEP_EQUALITY_TOLERANCE:
+        if np.abs(A1z @ dz - b_eq).max(initial=0.0) > equality_miss_allowed(lin.r):
             missed.append(theta)
             return None
         if (-A2z @ dz - h_in).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:

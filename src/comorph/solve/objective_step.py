@@ -37,12 +37,12 @@ from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import (
     REACHABLE_FRACTION_TIME_LIMIT,
-    STEP_EQUALITY_TOLERANCE,
     STEP_INEQUALITY_TOLERANCE,
     EditStep,
     Linearization,
     QPSolver,
     StepWeights,
+    equality_miss_allowed,
     inequality_margins,
     largest_reachable_fraction,
     solve_qp_quietly,
@@ -275,7 +275,7 @@ def solve_objective_step(
             u = solution.x
         step = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A @ step - b_eq).max(initial=0.0) > STEP_EQUALITY_TOLERANCE or (G @ step - bound).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+        if np.abs(A @ step - b_eq).max(initial=0.0) > equality_miss_allowed(lin.r) or (G @ step - bound).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             return None
         dx = np.zeros(n)
         dx[free] = step[: len(free)]
