@@ -67,8 +67,8 @@ def runs(request, tmp_path_factory):
 
 def _write_runs(spec_path, root):
     spec = comorph.load_spec(spec_path)
-    problem = comorph.problem_from_spec(spec)
-    x0 = problem.initial_guess()
+    start = comorph.Run.from_spec(spec)  # the start a user's run has (restored where it needs it)
+    problem, x0 = start.problem, start.x_initial
     force = _run(root / "force", spec, problem, comorph.OptimizeOptions(iterations=8), x0)
     _run(root / "motion", spec, problem, comorph.OptimizeOptions(mode=comorph.EditMode.MOTION, iterations=5), x0)
     length = next(p.name for p in problem.robot.parameters if p.kind == "length")
