@@ -169,7 +169,7 @@ class SwingClearance(_FootRows):
     name = "swing_clearance"
 
     def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, transcription: Transcription, clearance: float, node_labels: list[str]):
-        stance = transcription.node_stance(plan.stance())
+        stance = layout.stance
         frame = transcription.frame_of_node
         up = int(np.argmax(np.abs(robot.gravity)))  # the vertical axis
         rows = [(n, c, up) for n in np.flatnonzero(frame < 0) for c in np.flatnonzero(~stance[n])]
