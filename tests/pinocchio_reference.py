@@ -48,6 +48,16 @@ def node_motion(problem, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return q, D1 @ q, D2 @ q
 
 
+def between_node_times(problem, per_spacing: int = 3) -> np.ndarray:
+    """((nodes - 1) * (per_spacing - 1),) the times that split every node spacing into `per_spacing`
+    equal parts, in order: where the optimiser also bounds the actuator forces on the Hermite curve
+    (its check points, three to a node spacing); none for the frame transcription."""
+    if not is_hermite(problem):
+        return np.zeros(0)
+    t = np.asarray(problem.node_times, dtype=float)
+    return (t[:-1, None] + np.diff(t)[:, None] * (np.arange(1, per_spacing) / per_spacing)[None, :]).ravel()
+
+
 def frame_nodes(problem) -> np.ndarray:
     """(frames,) the node of every frame: frame k is node k (m + 1) with m collocation points per
     interval (m = 0 for the frame transcription). Checked against the problem's node times."""
@@ -307,13 +317,19 @@ class SpecReference:
             residuals.append(residual)
         return np.array(residuals)
 
-    def required_forces(self, problem, x) -> np.ndarray:
+    def required_forces(self, problem, x, times: np.ndarray | None = None) -> np.ndarray:
         """(nodes, na): the actuator forces x's motion needs, R^-1 (M qdd + c) at every node
-        (`node_motion`), for a robot without contacts and with one actuator per joint (its forces
-        follow from its motion)."""
+        (`node_motion`), or at `times` on the motion curve, for a robot without contacts and with
+        one actuator per joint (its forces follow from its motion)."""
         assert not problem.plan.contact_names and len(self.spec.actuators) == self.nq
-        q, qd, qdd = node_motion(problem, x)
+        q, qd, qdd = node_motion(problem, x) if times is None else problem.motion_curve(x).evaluate(np.asarray(times, dtype=float))
         return np.array([np.linalg.solve(self.actuation(qi), self.inverse_dynamics(qi, vi, ai)) for qi, vi, ai in zip(q, qd, qdd)])
+
+    def required_peak(self, problem, x) -> float:
+        """The largest |force| of `required_forces` at the nodes and at `between_node_times`: the
+        peak the optimiser lowers."""
+        between = between_node_times(problem)
+        return float(max(np.abs(self.required_forces(problem, x)).max(), np.abs(self.required_forces(problem, x, between)).max(initial=0.0) if len(between) else 0.0))
 
     def inequality_violations(self, problem, x) -> dict[str, float]:
         """Worst violation (0 if none) of each kind of inequality at x, from the spec's own limits:

@@ -19,10 +19,12 @@ def example_id(path) -> str:
     return f"{path.parent.name}/{path.stem}"
 
 
-# Bundled examples whose raw start misses a limit between the collocation points by a hair, so
-# a run starts from its restoration (Run.from_spec): the linear quadruped's continuous walk
-# (a shared-drive moment arm 0.05 mm short at a check point; IK and balance see the frames only).
-RESTORED = {"quadruped_linear/slow_continuous"}
+# Bundled examples whose raw start misses a limit between the collocation points, so a run starts
+# from its restoration (Run.from_spec), with how far the raw start may miss: the linear
+# quadruped's continuous walk by a hair (a shared-drive moment arm 0.05 mm short at a check point;
+# IK and balance see the frames only), the rolling Tetrabot's by a Bezier control point of a hip
+# 0.123 rad past its limit (the curve hull that bounds the joint between points).
+RESTORED = {"quadruped_linear/slow_continuous": 1e-4, "tetrabot/rolling_continuous": 0.2}
 
 
 @pytest.fixture(scope="module", params=SPECS, ids=example_id)
@@ -45,7 +47,7 @@ def test_every_bundled_example_is_valid_at_its_start(example):
     if example_id(path) in RESTORED:  # on the manifold as a run's points are; the raw start only a little off
         assert is_valid_start(problem, x0)
         raw = problem.initial_guess()
-        assert 0.0 < problem.inequality_violation(raw) < 1e-4
+        assert 0.0 < problem.inequality_violation(raw) < RESTORED[example_id(path)]
         assert np.array_equal(problem.layout.design(raw), problem.layout.design(x0))
     else:
         assert problem.constraint_error(x0) <= 1e-12 and problem.inequality_violation(x0) == 0.0

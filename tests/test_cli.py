@@ -52,7 +52,7 @@ def test_result_json_is_consistent_with_its_own_motion(force_run):
     assert problem.constraint_error(x) <= 1e-6 and problem.inequality_violation(x) <= 1e-9
     assert problem.peak_actuator_force(x) == pytest.approx(result["final"]["peak_actuator_force"], rel=1e-12)
     reference = assert_physical(problem, x)
-    assert np.abs(reference.required_forces(problem, x)).max() == pytest.approx(result["final"]["peak_actuator_force"], rel=1e-7)
+    assert reference.required_peak(problem, x) == pytest.approx(result["final"]["peak_actuator_force"], rel=1e-7)
     # The record's per-frame forces are those at the frame nodes (every node, in the frame transcription).
     assert np.allclose(problem.layout.tau(x)[problem.transcription.node_of_frame], result["final"]["tau"])
 
@@ -219,7 +219,7 @@ def test_examples_lists_every_bundled_example_and_copies_one(tmp_path):
         assert len(line.split()) > 3  # a description follows the name
     assert "manipulator_linear" in example_names() and "section 5.1" in text and "(spec.yaml)" in text
     comorph_cli("examples", "copy", "tetrabot", cwd=tmp_path)
-    assert sorted(p.name for p in (tmp_path / "tetrabot").iterdir()) == ["README.md", "both.yaml", "rolling.yaml", "walking.yaml"]
+    assert sorted(p.name for p in (tmp_path / "tetrabot").iterdir()) == ["README.md", "both.yaml", "rolling.yaml", "rolling_continuous.yaml", "walking.yaml"]
     assert comorph.load_spec(tmp_path / "tetrabot" / "both.yaml").multi_task  # its {spec: rolling.yaml} tasks still resolve
     comorph_cli("examples", "copy", "manipulator_linear", tmp_path / "mine")
     assert (tmp_path / "mine" / "spec.yaml").read_text() == (comorph.examples.examples_directory() / "manipulator_linear" / "spec.yaml").read_text()

@@ -20,7 +20,7 @@ from comorph.plan.from_spec import plan_from_spec
 from comorph.plan.gaits import gait_plan
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.problem.contact_sets import STANCE_TOLERANCE
+from comorph.problem.contact_sets import APPROACH_SPEED_TOLERANCE, STANCE_TOLERANCE
 from comorph.solve.edit_step import Linearization, inequality_margins
 from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
@@ -219,15 +219,50 @@ def test_the_stance_check_rows_are_the_feet_on_the_curve_between_the_collocation
     assert rows.calc(x).min() < 0.0 < rows.calc(problem.initial_guess()).min()  # the bent curve is caught, the start is not
 
 
+def test_a_foot_that_lands_moving_up_or_lifts_off_moving_down_is_caught():
+    """foot_approach: one row per lift-off and touch-down of the walk, the foot's vertical speed on
+    the motion's curve (a central difference of its height there, independently of the rows'
+    stencil) against APPROACH_SPEED_TOLERANCE; the start holds them, a body that rises through a
+    touch-down frame (the foot coming up from below the ground) and sinks through a lift-off does not."""
+    problem = comorph.problem_from_spec(bundled_spec("quadruped_servo"))
+    rows = next(s for s in problem.inequalities.sets if s.name == "foot_approach")
+    plan, robot, layout = problem.plan, problem.robot, problem.layout
+    stance = plan.stance()
+    changes = [(k + 1, c, "touch-down") for k, c in zip(*np.nonzero(~stance[:-1] & stance[1:]))] + [(k, c, "lift-off") for k, c in zip(*np.nonzero(stance[:-1] & ~stance[1:]))]
+    assert rows.rows == len(changes) == 8  # four feet, one swing each, none across the cycle's wrap
+    x = problem.initial_guess()
+    assert rows.calc(x).min() >= 0.0
+    moved = x.copy()
+    for frame, _, kind in changes:  # the whole body (and with it the feet) moving at the frame
+        moved[layout.v_index[frame, 2]] += 0.02 if kind == "touch-down" else -0.02
+    design, curve = layout.design(moved), problem.motion_curve(moved)
+
+    def height(foot: str, t: float) -> float:
+        q = curve.evaluate(np.array([t]))[0][0]
+        return robot.end_effector_positions(q, design).full().ravel()[3 * robot.end_effector_names.index(foot) + 2]
+
+    expected = {}
+    for frame, c, kind in changes:
+        before, after = max(plan.times[frame] - 1e-6, plan.times[0]), min(plan.times[frame] + 1e-6, plan.times[-1])  # one-sided at the ends
+        speed = (height(plan.contact_names[c], after) - height(plan.contact_names[c], before)) / (after - before)
+        expected[(frame, c)] = APPROACH_SPEED_TOLERANCE - speed if kind == "touch-down" else APPROACH_SPEED_TOLERANCE + speed
+    margins = dict(zip(rows.labels, rows.calc(moved)))
+    for (frame, c), margin in expected.items():
+        label = next(label for label in rows.labels if label.startswith(f"{plan.contact_names[c]} ") and f"(frame {frame})" in label)
+        assert margins[label] == pytest.approx(margin, abs=1e-5)
+        assert margin < -0.015  # every one of them caught
+    assert "touch-down" in problem.tightest_inequality(moved) or "lift-off" in problem.tightest_inequality(moved)
+
+
 def test_the_contact_rows_between_frames_have_exact_derivatives_and_symbolic_twins():
-    """The stance and swing rows of a legged Hermite problem (2524 variables: directions, not every
+    """The stance, swing and approach rows of a legged Hermite problem (2524 variables: directions, not every
     column, against central differences; the design columns one by one), and their SX expressions
     (the NLP's) equal to their values."""
     problem = comorph.problem_from_spec(bundled_spec("quadruped_servo"))
     rng = np.random.default_rng(7)
     x = problem.initial_guess() + 1e-3 * rng.standard_normal(problem.layout.size)
     symbol = ca.SX.sym("x", problem.layout.size)
-    names = ("stance_contact", "stance_between_points", "swing_clearance")
+    names = ("stance_contact", "stance_between_points", "swing_clearance", "foot_approach")
     sets = [s for s in (*problem.equalities.sets, *problem.inequalities.sets) if s.name in names]
     assert sorted(s.name for s in sets) == sorted(names)
     design = [np.eye(problem.layout.size)[k] for k in problem.layout.design_index]

@@ -252,7 +252,7 @@ def test_ipopt_nlp_of_a_multi_task_problem(two_tasks, x0):
         residual = reference.equation_of_motion_residual(single, local)
         assert np.abs(residual).max() <= 1e-8 * (1 + np.abs(single.layout.tau(local)).max()), (name, np.abs(residual).max())
         assert max(reference.inequality_violations(single, local).values()) <= 1e-9, name
-        needed.append(np.abs(reference.required_forces(single, local)).max())
+        needed.append(reference.required_peak(single, local))
     assert result.peak_actuator_force == pytest.approx(max(needed), rel=1e-7)
     assert max(needed) < 0.9 * two_tasks.peak_actuator_force(x0)
 

@@ -45,9 +45,9 @@ def test_ipopt_result_satisfies_every_constraint_and_does_not_raise_the_peak(spe
     reference = independent_check(spec_path, result.x)
     # One actuator per joint: the forces the motion needs follow from the twin's dynamics, and the
     # reported peak is theirs; it is no higher than the initial motion's, re-derived the same way.
-    needed = np.abs(reference.required_forces(problem, result.x)).max()
+    needed = reference.required_peak(problem, result.x)
     assert result.peak_actuator_force == pytest.approx(needed, rel=1e-7)
-    assert needed <= np.abs(SpecReference(comorph.load_spec(spec_path)).required_forces(problem, x0)).max() * (1 + 1e-9)
+    assert needed <= SpecReference(comorph.load_spec(spec_path)).required_peak(problem, x0) * (1 + 1e-9)
     if pin_design:
         assert np.array_equal(problem.layout.design(result.x), problem.layout.design(x0))
     else:  # co-design moves the design, and the spec-built twin of the new design is what was checked
@@ -67,7 +67,7 @@ def test_cli_solver_ipopt_records_one_iteration(tmp_path):
     problem = comorph.problem_from_spec(comorph.load_spec(out / "spec.yaml"))
     x = np.array(result["x_final"])
     reference = independent_check(out / "spec.yaml", x)
-    assert result["final"]["peak_actuator_force"] == pytest.approx(np.abs(reference.required_forces(problem, x)).max(), rel=1e-7)
+    assert result["final"]["peak_actuator_force"] == pytest.approx(reference.required_peak(problem, x), rel=1e-7)
 
 
 def test_cli_solver_ipopt_refuses_parameter_mode_in_one_line(tmp_path):

@@ -11,7 +11,7 @@ import pytest
 import comorph
 from comorph import EditMode, ForceStrategy, OptimizeOptions, StopReason, optimize
 from conftest import MANIPULATOR, MIXED_ARM, PRISMATIC_ARM, SPATIAL_ARM, TRANSCRIPTIONS, in_transcription, problem_in
-from pinocchio_reference import SpecReference, assert_physical
+from pinocchio_reference import SpecReference, assert_physical, between_node_times
 
 optimize_module = importlib.import_module("comorph.solve.optimize")  # `comorph.solve.optimize` is the function
 
@@ -49,15 +49,20 @@ def test_force_driven_lowers_the_peak_and_every_iteration_is_valid(spec_path, tr
     for record, x in accepted:
         reference = independent_check(spec_path, x, transcription)
         # One actuator per joint: the forces follow from the motion. The record's peak is the peak of
-        # the forces the twin's dynamics need, at the node (the frame, with the frame transcription)
-        # and actuator it names.
+        # the forces the twin's dynamics need at the nodes (the frames, with the frame transcription)
+        # and, on the Hermite curve, at the check points between them: at the node and actuator it
+        # names, or in the node spacing after that node.
         needed = np.abs(reference.required_forces(problem, x))
-        assert record.peak_actuator_force == pytest.approx(needed.max(), rel=1e-8)
+        between = np.abs(reference.required_forces(problem, x, between_node_times(problem))) if transcription == "hermite" else np.zeros((0, needed.shape[1]))
+        peak = max(needed.max(), between.max(initial=0.0))
+        assert record.peak_actuator_force == pytest.approx(peak, rel=1e-8)
         actuator = [a.name for a in reference.spec.actuators].index(record.peak_actuator)
-        assert needed[record.peak_frame, actuator] == pytest.approx(needed.max(), rel=1e-8)
+        spacing = between.reshape(needed.shape[0] - 1, -1, needed.shape[1])[record.peak_frame, :, actuator] if len(between) and record.peak_frame < needed.shape[0] - 1 else np.zeros(0)
+        assert max(needed[record.peak_frame, actuator], spacing.max(initial=0.0)) == pytest.approx(peak, rel=1e-8)
         assert record.design == pytest.approx(dict(zip(names, x[: len(names)])), rel=0, abs=0)
-        peaks.append(needed.max())
-    initial = np.abs(SpecReference(comorph.load_spec(spec_path)).required_forces(problem, x0)).max()
+        peaks.append(peak)
+    start = SpecReference(comorph.load_spec(spec_path))
+    initial = max(np.abs(start.required_forces(problem, x0)).max(), np.abs(start.required_forces(problem, x0, between_node_times(problem))).max(initial=0.0))
     assert len(needed) == problem.layout.nodes  # every node: the collocation points too, with the Hermite curve
     assert peaks[-1] < initial and all(b < a for a, b in zip([initial, *peaks], peaks))
 
@@ -82,7 +87,8 @@ def test_force_driven_co_design_of_an_arm_with_prismatic_joints_re_checks_at_eve
 
 
 def test_force_driven_step_changes_the_pinned_peak_by_the_requested_share(manipulator, manipulator_x0):
-    peak, frame, actuator = manipulator.peak(manipulator_x0)
+    forces = np.abs(manipulator.layout.tau(manipulator_x0))  # the paper's rule pins the largest node force
+    frame, actuator = np.unravel_index(np.argmax(forces), forces.shape)
     result = optimize(manipulator, manipulator_x0, OptimizeOptions(iterations=1, strategy=ForceStrategy.PAPER))
     record = result.history[0]
     before = manipulator_x0[manipulator.layout.tau_index[frame, actuator]]

@@ -4,8 +4,9 @@ Hold every design parameter but p_k, change p_k by one unit, and let the motion 
 step would (the implicit function theorem on r(x) = 0): the tangent dz is the least S-norm
 solution of  A1z dz = -A1[:, p_k],  the parameter-mode step's linear solve for a unit change
 without its inequality rows (inactive for a small change) and before the retraction. The peak
-is one variable of x (the force of the peak actuator at its node), so its derivative is that
-entry of the tangent, signed like the force. One factorisation serves every parameter.
+is a force at a node (one variable of x) or between nodes (a function of x,
+problem/between_forces.py); its derivative is its gradient along the tangent plus its own
+dependence on p_k, signed like the force. One factorisation serves every parameter.
 """
 
 from __future__ import annotations
@@ -24,10 +25,7 @@ def peak_sensitivities(problem: CoDesignProblem, x: np.ndarray, lin: Linearizati
     design = np.asarray(layout.design_index)
     free = np.setdiff1d(np.arange(layout.size), design)
     solve = least_norm_solver(lin.A1[:, free].tocsc(), weight_vector(problem, weights)[free])
-    peak = problem.peak(x)
-    column = layout.tau_index[peak.frame, peak.actuator]  # the peak force's own variable
-    at = int(np.flatnonzero(free == column)[0])
-    sign = 1.0 if x[column] >= 0.0 else -1.0
+    gradient = problem.peak_gradient(x, problem.peak(x))  # d|F|/dx of the peak force, at a node or between
     columns = lin.A1[:, design].toarray()
     # A1z dz = -A1y e_k is least_norm_solver's A dx = -r with r = A1y e_k.
-    return {name: sign * float(solve(columns[:, k])[at]) for k, name in enumerate(problem.robot.parameter_names)}
+    return {name: float(gradient[free] @ solve(columns[:, k]) + gradient[design[k]]) for k, name in enumerate(problem.robot.parameter_names)}

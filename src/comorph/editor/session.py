@@ -155,12 +155,8 @@ class EditSession:
         with self._lock:
             x, last = self.x, self.last_step
         peak = self.problem.peak(x)
-        task, node = None, peak.frame
-        if hasattr(self.problem, "task_frame"):
-            task, node = self.problem.task_frame(peak.frame)
-            time = float(self.problem.tasks[task].node_times[node])
-        else:
-            time = float(self.problem.node_times[node])
+        task = self.problem.task_frame(peak.frame)[0] if hasattr(self.problem, "task_frame") else None
+        time = self.problem.peak_time(peak)
         actuator = self.problem.robot.actuators[peak.actuator]
         return Explanation(peak.force, actuator.unit, actuator.name, time, task, tightest_in_words(self.problem, x), last)
 

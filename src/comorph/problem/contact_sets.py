@@ -1,7 +1,8 @@
 """Contacts between frames (Hermite transcription): a foot in stance stays where it stands at every
 collocation point of its stance (exactly) and at every check point between them (within
-STANCE_TOLERANCE), and a foot in swing stays above the ground at every collocation point of its swing.
-At the frames the plan's foot targets already say both."""
+STANCE_TOLERANCE), a foot in swing stays above the ground at every collocation point of its swing,
+and it lands moving down and lifts off moving up (`foot_approach`). At the frames the plan's foot
+targets already say where the feet are."""
 
 from __future__ import annotations
 
@@ -11,15 +12,21 @@ import numpy as np
 from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import target_vector
 from comorph.plan.motion_plan import MotionPlan
+from comorph.problem.inequalities import NodeFunctionBounds
 from comorph.problem.layout import VariableLayout
 from comorph.problem.residuals import contact_point_rows
-from comorph.problem.sets import ConstraintSet, frame_blocks
+from comorph.problem.sets import ConstraintSet, SelectedRows, frame_blocks
 from comorph.problem.transcription import NodeStencil, Transcription, weighted_sum
 
 # How far (m, each axis) a stance foot may move off its foothold at a check point between the
 # collocation points: half the verification's 1 mm, so the curve between check points keeps
 # room (a smooth excess falls with the square of the spacing).
 STANCE_TOLERANCE = 0.5e-3
+
+# How fast (m/s) a foot may still move up as it lands (or down as it lifts off): stance feet are
+# held still to 1e-9 m, which leaves speeds of order 1e-6 m/s at those frames; landings at 18 mm/s
+# came from 1-2 mm below the ground.
+APPROACH_SPEED_TOLERANCE = 1e-3
 
 
 class _FootRows(ConstraintSet):
@@ -196,3 +203,38 @@ class SwingClearance(_FootRows):
             return np.zeros(0), np.zeros(0)
         values, d_q, d_p = self._positions(x)
         return self.sign * values - self.floor, self.sign * np.concatenate([d_q.ravel(), d_p.ravel()])
+
+
+def has_contact_changes(plan: MotionPlan) -> bool:
+    """True when some foot lifts off or touches down between two frames of the plan."""
+    stance = plan.stance()
+    return bool((stance[:-1] != stance[1:]).any())
+
+
+def foot_approach(robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, transcription: Transcription) -> SelectedRows:
+    """A foot lands moving down or not at all, and lifts off moving up or not at all: its vertical
+    speed at its touch-down frame <= 0 and at its lift-off frame >= 0, each within
+    APPROACH_SPEED_TOLERANCE. A foot landing while it
+    moves up came from below the ground: the linear walk's and the rolling Tetrabot's swing feet
+    dipped 1-2 mm into it just before touch-down (the swing clearance holds at the collocation
+    points only) and MuJoCo's stiff contact replayed the landing as a force spike."""
+    stance = plan.stance()
+    up = int(np.argmax(np.abs(robot.gravity)))
+    sign = 1.0 if robot.gravity[up] < 0 else -1.0  # speeds measured against gravity
+    landing, lifting = ~stance[:-1] & stance[1:], stance[:-1] & ~stance[1:]  # (intervals, feet)
+    changes = sorted({(k + 1, c, "touch-down") for k, c in zip(*np.nonzero(landing))} | {(k, c, "lift-off") for k, c in zip(*np.nonzero(lifting))})
+    frames = sorted({frame for frame, _, _ in changes})
+    nodes = transcription.node_of_frame[frames] if frames else np.zeros(0, int)
+    at = NodeStencil(*(getattr(stencil, f)[nodes] for f in ("index", "position", "velocity", "acceleration", "position_index", "position_weights")))
+    points = robot.end_effector_expression[contact_point_rows(robot, plan)]
+    speeds = sign * (ca.jacobian(points, robot.q) @ robot.qd)[up::3]  # each foot's upward speed
+    tau = ca.SX.sym("tau", robot.na)
+    names = [f"{foot} vertical" for foot in plan.contact_names]
+    tolerance = APPROACH_SPEED_TOLERANCE
+    inner = NodeFunctionBounds("foot_approach", robot, layout, at, [f"frame {f}" for f in frames], speeds, tau, -tolerance, tolerance, names, "speed", reads_forces=False)
+    # Rows of the inner set per node: every foot's lower bound (speed >= -tol), then every upper one (<= tol).
+    feet = len(plan.contact_names)
+    keep = [2 * feet * frames.index(frame) + (c if kind == "lift-off" else feet + c) for frame, c, kind in changes]
+    approach = SelectedRows("foot_approach", inner, np.array(keep, dtype=int))
+    approach.labels = [f"{plan.contact_names[c]} vertical speed at its {kind} (frame {frame}): {'at most' if kind == 'touch-down' else 'at least'} {'' if kind == 'touch-down' else '-'}{tolerance * 1e3:g} mm/s" for frame, c, kind in changes]
+    return approach

@@ -1,6 +1,7 @@
 """The measures a run can lower or bound, with their gradients over the whole x (design included):
 
-- `peak`: the largest |actuator force| at any force node (N or N m), the paper's objective;
+- `peak`: the largest |actuator force| at any force node or check point between them (N or N m),
+  the paper's objective (problem/between_forces.py);
 - `rms`: the root mean square of the actuator forces over the motion,
   sqrt(sum_a int F_a(t)^2 dt / (T na)), with F_a(t) linear between the force nodes (what
   `forces_at`, the exports and the replay use), so the integral is exact for it: over an
@@ -158,9 +159,7 @@ class Measures:
         gradient = np.zeros(size)
         if name == "peak":
             peak = self.problem.peak(x)
-            index = self.problem.layout.tau_index[peak.frame, peak.actuator]
-            gradient[index] = np.sign(x[index])
-            return MeasureGradient(peak.force, gradient)
+            return MeasureGradient(peak.force, self.problem.peak_gradient(x, peak))
         if name == "rms":
             return self.rms(x)
         if name == "work":

@@ -17,7 +17,8 @@ from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
 from comorph.plan.trajectory import MAX_POINTS_PER_INTERVAL, QuinticTrajectory, bernstein_weights
 from comorph.problem.banded_kkt import factorize_kkt, kkt_order, variable_stages
-from comorph.problem.contact_sets import StanceBetweenPoints, StanceContact, SwingClearance
+from comorph.problem.between_forces import ForcesBetweenPoints
+from comorph.problem.contact_sets import StanceBetweenPoints, StanceContact, SwingClearance, foot_approach, has_contact_changes
 from comorph.problem.forces import solve_forces
 from comorph.problem.inequalities import (
     ActuatorForceLimits,
@@ -41,11 +42,15 @@ BETWEEN_FRAME_TOLERANCE = 1e-9  # m: stance feet between frames (squared over al
 
 
 class Peak(NamedTuple):
-    """The largest actuator force of a motion: its value (N or N m), frame and actuator index."""
+    """The largest actuator force of a motion: its value (N or N m), node and actuator index. A peak
+    between nodes (Hermite check points) is `offset` s after node `frame`, row `between` of
+    `forces_between_points`."""
 
     force: float
     frame: int
     actuator: int
+    offset: float = 0.0
+    between: int = -1
 
 
 @dataclass(frozen=True)
@@ -133,10 +138,65 @@ class ProblemEvaluation:
         return self.peak(x).force
 
     def peak(self, x: np.ndarray) -> Peak:
-        """The peak |tau| over the whole motion (frames of all tasks, in order), its frame and actuator."""
+        """The peak |actuator force| over the whole motion (nodes of all tasks, in order, and the
+        check points between them), where it is and which actuator gives it."""
         tau = np.abs(self.layout.tau(x))
         frame, actuator = np.unravel_index(np.argmax(tau), tau.shape)
-        return Peak(float(tau[frame, actuator]), int(frame), int(actuator))
+        peak = Peak(float(tau[frame, actuator]), int(frame), int(actuator))
+        between = np.abs(self.forces_between_points(x))
+        if between.size and between.max() > peak.force:
+            row, actuator = np.unravel_index(np.argmax(between), between.shape)
+            node, offset = self._between_place(int(row))
+            return Peak(float(between[row, actuator]), node, int(actuator), offset, int(row))
+        return peak
+
+    def peak_gradient(self, x: np.ndarray, peak: Peak) -> np.ndarray:
+        """d|F|/dx of the peak force F (dense over x): its own variable's sign at a node; between
+        nodes, the signed row of `forces_between_points_jacobian`."""
+        gradient = np.zeros(self.layout.size)
+        if peak.between < 0:
+            index = self.layout.tau_index[peak.frame, peak.actuator]
+            gradient[index] = np.sign(x[index])
+            return gradient
+        values, jacobian = self.forces_between_points_jacobian(x)
+        row = jacobian.getrow(peak.between * self.robot.na + peak.actuator).toarray().ravel()
+        return np.sign(values[peak.between, peak.actuator]) * row
+
+    def peak_time(self, peak: Peak) -> float:
+        """When the peak is, in its task's time (s)."""
+        task, node = self.task_frame(peak.frame) if hasattr(self, "task_frame") else ("task", peak.frame)
+        return float(self.task_problems[task].node_times[node] + peak.offset)
+
+    # ---- actuator forces between the force nodes (problem/between_forces.py) --------------
+
+    def between_force_sets(self) -> list[tuple[object, int]]:
+        """(ForcesBetweenPoints, the task's first node in the combined numbering) per task that has them."""
+        sets, first = [], 0
+        for task in self.task_problems.values():
+            if task.between_forces is not None:
+                sets.append((task.between_forces, first))
+            first += task.layout.nodes
+        return sets
+
+    def _between_place(self, row: int) -> tuple[int, float]:
+        """(node before, seconds after it) of row `row` of `forces_between_points`."""
+        for between, first in self.between_force_sets():
+            if row < between.count:
+                return first + int(between.node_before[row]), float(between.times[row] - between.node_times[between.node_before[row]])
+            row -= between.count
+        raise IndexError("row outside the forces between points")
+
+    def forces_between_points(self, x: np.ndarray) -> np.ndarray:
+        """(points, na) the actuator forces the motion needs at the check points between nodes, all tasks."""
+        parts = [between.values(x) for between, _ in self.between_force_sets()]
+        return np.vstack(parts) if parts else np.zeros((0, self.robot.na))
+
+    def forces_between_points_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        """(those forces (points, na), their Jacobian (points * na, size), rows point by point)."""
+        parts = [between.jacobian(x) for between, _ in self.between_force_sets()]
+        if not parts:
+            return np.zeros((0, self.robot.na)), sp.csr_matrix((0, self.layout.size))
+        return np.vstack([v for v, _ in parts]), sp.vstack([j for _, j in parts], format="csr")
 
     def peak_per_group(self, x: np.ndarray) -> dict[str, float]:
         """Peak |tau| of each actuator group of the spec (for example front and rear legs)."""
@@ -144,7 +204,7 @@ class ProblemEvaluation:
         return {group: max(peaks[name] for name in members) for group, members in self.robot.spec.actuator_groups.items()}
 
     def peak_per_actuator(self, x: np.ndarray) -> dict[str, float]:
-        tau = np.abs(self.layout.tau(x))
+        tau = np.abs(np.vstack([self.layout.tau(x), self.forces_between_points(x)]))
         return {name: float(tau[:, k].max()) for k, name in enumerate(self.robot.actuator_names)}
 
     def design_dict(self, x: np.ndarray) -> dict[str, float]:
@@ -204,6 +264,8 @@ class CoDesignProblem(ProblemEvaluation):
         else:
             checked_limits = [self.stroke, *(ActuatorLimitBounds(robot, self.layout, self.stencil, labels, limit) for limit in limits[1:])]
         self._check_labels = check_labels
+        # The actuator forces between the nodes, where the check points are denser than them.
+        self.between_forces = ForcesBetweenPoints(robot, plan, self.layout, self.check_stencil, check.node_times, self.node_times) if self.check_refinement > 1 else None
         # Kinematic sets: residuals of q alone at each frame, which the retraction solves for q.
         self.kinematic_sets = [self.tracking]
         if robot.floating and not robot.spec.base.optimize_trajectory:
@@ -232,6 +294,8 @@ class CoDesignProblem(ProblemEvaluation):
                 # ground are so nearly dependent that the active set walks along them for hundreds
                 # of passes (the dense check still judges the curve between them).
                 inequalities.append(SwingClearance(robot, plan, self.layout, self.stencil, self.transcription, plan.swing_clearance, labels))
+                if has_contact_changes(plan):
+                    inequalities.append(foot_approach(robot, plan, self.layout, self.stencil, self.transcription))
                 if self.check_refinement > 1:
                     inequalities.append(StanceBetweenPoints(robot, plan, self.layout, self.check_stencil, check, self.transcription.node_times, check_labels))
         if plan.has_plan_scale:

@@ -18,6 +18,19 @@ def contact_point_rows(robot: Robot, plan: MotionPlan) -> list[int]:
     return [3 * robot.end_effector_names.index(name) + a for name in plan.contact_names for a in range(3)]
 
 
+def equation_of_motion_residual(robot: Robot, plan: MotionPlan, n_contacts: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(M qdd + c - R tau - sum_j J_j' f_j as SX of the robot's q, qd, qdd, p and the returned
+    symbols tau (na) and f (3 per contact, the plan's contact names in order), tau, f)."""
+    q, qd, qdd, p = robot.q, robot.qd, robot.qdd, robot.p
+    tau = ca.SX.sym("tau", robot.na)
+    forces = ca.SX.sym("f", 3 * n_contacts)
+    residual = robot.inverse_dynamics(q, qd, qdd, p) - robot.moment_arms(q, p) @ tau
+    if n_contacts:
+        contact_points = robot.end_effector_expression[contact_point_rows(robot, plan)]
+        residual = residual - ca.jacobian(contact_points, q).T @ forces
+    return residual, tau, forces
+
+
 class EquationOfMotion(ConstraintSet):
     """M(q,p) qdd + c(q,qd,p) - R(q,p) tau - sum_j J_j(q,p)^T f_j at every node (paper eq. 5), with
     (q, qd, qdd) the node's stencil of knot variables (the curve's exact derivatives, or the paper's
@@ -33,13 +46,8 @@ class EquationOfMotion(ConstraintSet):
         self.rows = self.nodes * robot.nv
         width = stencil.index.shape[1]
         q, qd, qdd, p = robot.q, robot.qd, robot.qdd, robot.p
-        tau = ca.SX.sym("tau", robot.na)
         n_contacts = layout.n_contacts
-        forces = ca.SX.sym("f", 3 * n_contacts)
-        residual = robot.inverse_dynamics(q, qd, qdd, p) - robot.moment_arms(q, p) @ tau
-        if n_contacts:
-            contact_points = robot.end_effector_expression[contact_point_rows(robot, plan)]
-            residual = residual - ca.jacobian(contact_points, q).T @ forces
+        residual, tau, forces = equation_of_motion_residual(robot, plan, n_contacts)
         blocks = [ca.densify(ca.jacobian(residual, v)) for v in (q, qd, qdd, tau, forces, p)]
         self._value = ca.Function("eom", [q, qd, qdd, tau, forces, p], [residual]).map(self.nodes)
         self._diff = ca.Function("eom_diff", [q, qd, qdd, tau, forces, p], [residual, *blocks]).map(self.nodes)

@@ -47,3 +47,29 @@ def frame_blocks(output, frames: int) -> np.ndarray:
     dense = output.full()
     m, columns = dense.shape
     return dense.reshape(m, frames, columns // frames).transpose(1, 0, 2)
+
+
+class SelectedRows(ConstraintSet):
+    """Some rows of another set (`keep`, in order), with their labels, pattern and SX form."""
+
+    def __init__(self, name: str, inner: ConstraintSet, keep: np.ndarray):
+        self.name, self.inner = name, inner
+        self.keep = np.asarray(keep, dtype=int)
+        self.rows = len(self.keep)
+        self.labels = [inner.labels[k] for k in self.keep] if inner.labels is not None else None
+        new_row = np.full(inner.rows, -1)
+        new_row[self.keep] = np.arange(self.rows)
+        rows, columns = inner.pattern
+        self._entries = new_row[rows] >= 0  # the inner entries that stay, in pattern order
+        self.pattern = (new_row[rows][self._entries], columns[self._entries])
+
+    def calc(self, x: np.ndarray) -> np.ndarray:
+        return self.inner.calc(x)[self.keep]
+
+    def calc_diff(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, entries = self.inner.calc_diff(x)
+        return values[self.keep], entries[self._entries]
+
+    def expression(self, x):
+        """The rows as SX of a symbolic x (for the NLP), from the inner set's."""
+        return self.inner.expression(x)[self.keep.tolist()]

@@ -90,7 +90,7 @@ def point_summary(problem: CoDesignProblem | MultiTaskProblem, x: np.ndarray) ->
         "peak_actuator_force": peak.force,
         "peak_actuator": problem.robot.actuator_names[peak.actuator],
         "peak_frame": problem.nearest_frame(peak.frame),  # where a picture of the peak is drawn
-        "peak_time": float(problem.node_times[peak.frame]),
+        "peak_time": problem.peak_time(peak),
         "peak_per_actuator": problem.peak_per_actuator(x),
         "peak_per_group": problem.peak_per_group(x),
         "peak_contact_force": problem.peak_contact_force(x),
@@ -114,15 +114,15 @@ def point_summary(problem: CoDesignProblem | MultiTaskProblem, x: np.ndarray) ->
 
 
 def multi_task_summary(problem: MultiTaskProblem, x: np.ndarray) -> dict:
-    peak, node, actuator = problem.peak(x)
-    task, task_node = problem.task_frame(node)
+    peak = problem.peak(x)
+    task, task_node = problem.task_frame(peak.frame)
     tasks = {name: point_summary(task_problem, x) for name, task_problem in problem.tasks.items()}
     return {
-        "peak_actuator_force": peak,
-        "peak_actuator": problem.robot.actuator_names[actuator],
+        "peak_actuator_force": peak.force,
+        "peak_actuator": problem.robot.actuator_names[peak.actuator],
         "peak_task": task,
         "peak_frame": problem.tasks[task].nearest_frame(task_node),
-        "peak_time": float(problem.tasks[task].node_times[task_node]),
+        "peak_time": problem.peak_time(peak),
         "peak_per_task": {name: summary["peak_actuator_force"] for name, summary in tasks.items()},
         "peak_per_actuator": problem.peak_per_actuator(x),
         "peak_per_group": problem.peak_per_group(x),

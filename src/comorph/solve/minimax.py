@@ -7,9 +7,10 @@ Here nothing is pinned. The step asks that every force, at every frame, end with
 below the current peak:
 
     min dx' S dx   s.t.  A1 dx = -r,  A2 dx >= -g + margin,
-                         |tau + dtau| <= (1 - rate) peak   (every force near the peak, any frame)
+                         |F + dF| <= (1 - rate) peak   (every force near the peak, any node)
 
-so all forces within `rate` of the peak come down together and the peak falls by `rate` per
+F the actuator forces at the nodes (variables) and, on the Hermite curve, those the dynamics
+need at the check points between nodes (problem/between_forces.py, linearised), so all forces within `rate` of the peak come down together and the peak falls by `rate` per
 accepted step (forces more than 10 % below the peak get no row; see CANDIDATE_SHARE). When that band is out of reach, an LP finds the largest reachable share theta
 of it (band (1 - theta rate) peak) and the step takes 0.99 theta, as the edit step does.
 Retraction, acceptance (E and inequality check) and halving are those of Algorithm 1, with one
@@ -26,6 +27,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from comorph.problem.between_forces import peak_candidates
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import (
     REACHABLE_FRACTION_TIME_LIMIT,
@@ -66,37 +68,33 @@ def solve_minimax_step(
     layout = problem.layout
     n = layout.size
     free = layout.motion_index if pin_design else np.setdiff1d(np.arange(n), layout.design_index[list(held)])
-    peak = problem.peak_actuator_force(x)
-    tau = x[layout.tau_index.ravel()]
-    # Band rows only for forces near the peak, on their own side (+ or -): a force further below
-    # could not reach the band in one step of this size, and the descent check after the
-    # retraction would reject the step if one did. Fewer, relevant rows keep the QP well posed.
-    candidates = np.flatnonzero(np.abs(tau) >= (1.0 - max(CANDIDATE_SHARE, 3.0 * rate)) * peak)
-    sign = np.where(tau[candidates] >= 0.0, 1.0, -1.0)
-    position = np.full(n, -1)
-    position[free] = np.arange(len(free))
-    tau_columns = position[layout.tau_index.ravel()[candidates]]
-    select = sp.csc_matrix((sign, (np.arange(len(candidates)), tau_columns)), shape=(len(candidates), len(free)))
+    # Band rows only for forces near the peak (at the nodes and between them), on their own side
+    # (+ or -): a force further below could not reach the band in one step of this size, and the
+    # descent check after the retraction would reject the step if one did. Fewer, relevant rows
+    # keep the QP well posed.
+    near = peak_candidates(problem, x, max(CANDIDATE_SHARE, 3.0 * rate))
+    peak = near.peak
+    select = sp.diags(near.signs) @ near.rows.tocsc()[:, free]
 
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
     margins = inequality_margins(lin.g, A2z, lin.fixed)
     b_eq, h_in = -lin.r, lin.g - margins
-    # Band rows as G dz <= h_band - theta * rate * peak:  sign * dtau <= peak - sign * tau.
-    band = select
-    h_band = peak - sign * tau[candidates]
-    shrink = np.full(len(candidates), rate * peak)
+    # Band rows as G dz <= h_band - theta * rate * peak:  sign * dF <= peak - sign * F.
+    band = select.tocsc()
+    h_band = near.margins
+    shrink = np.full(len(near.values), rate * peak)
 
     scale = sp.diags(1.0 / np.sqrt(weight_vector(problem, weights)[free]), format="csc")
     A_eq = sp.csc_matrix(A1z @ scale)
     G_in = sp.vstack([-A2z @ scale, band @ scale], format="csc")
     P = sp.identity(len(free), format="csc") * 2.0
     # What each row of G_in bounds, stable across iterations (the band's candidates change).
-    row_names = [("inequality", k) for k in range(A2z.shape[0])] + [("force", int(c), float(g)) for c, g in zip(candidates, sign)]
+    row_names = [("inequality", k) for k in range(A2z.shape[0])] + near.names
 
     def solve(h: np.ndarray) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
         if solver is QPSolver.ACTIVE_SET:
-            key = ("minimax", pin_design, held, candidates.tobytes(), sign.tobytes(), weights)  # G depends on these only
+            key = ("minimax", pin_design, held, tuple(near.names), weights)  # G depends on these only (at this point)
             least_norm = lin.least_norm_qp(key, A_eq, G_in, free)
             u = least_norm.solve(b_eq, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
             if u is not None:

@@ -5,7 +5,10 @@ tracking, cyclic motion), the same inequalities (joint limits, design and plan-s
 variable bounds; per-frame actuator limits such as strokes and the friction pyramids as
 constraint rows), and the peak in epigraph form:
 
-    min t   s.t.  r(x) = 0,  g(x) >= margin,  -t <= tau_ik <= t  for every frame i and actuator k.
+    min t   s.t.  r(x) = 0,  g(x) >= margin,  -t <= tau_ik <= t  for every node i and actuator k,
+
+and, on the Hermite curve, -t <= u_jk <= t for the forces the dynamics need at the check points
+between nodes (problem/between_forces.py), the peak the other strategies lower.
 
 Built in CasADi SX from the robot's functions and the problem's finite-difference stencils, so
 IPOPT gets exact Jacobians and Hessians (MUMPS as linear solver). It starts from the same point
@@ -217,7 +220,8 @@ def solve_peak_force_nlp(problem: CoDesignProblem, x0: np.ndarray, options: NLPO
     peak0 = problem.peak_actuator_force(x0)
     scale = max(peak0, 1e-9)  # objective t / peak0: order one at the start
     t = ca.SX.sym("t")
-    tau = c.x[layout.tau_index.ravel().tolist()]
+    # The forces at the nodes and those the dynamics need between them (problem/between_forces.py).
+    tau = ca.vertcat(c.x[layout.tau_index.ravel().tolist()], *[between.expression(c.x) for between, _ in problem.between_force_sets()])
     n_tau, n_eq = tau.numel(), c.residuals.numel()
     g = ca.vertcat(c.residuals, c.bounded, tau - t, tau + t)
     margin = options.inequality_margin

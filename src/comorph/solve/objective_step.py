@@ -34,6 +34,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from comorph.errors import ComorphError
+from comorph.problem.between_forces import peak_candidates
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import (
     REACHABLE_FRACTION_TIME_LIMIT,
@@ -152,17 +153,11 @@ def linear_model(problem: CoDesignProblem, x: np.ndarray, term: str, free: np.nd
     if term in ("rms", "mass"):
         measure = measures.gradient(x, term)
         return LinearModel.smooth(measure.value, measure.gradient[free])
-    position = np.full(problem.layout.size, -1)
-    position[free] = np.arange(len(free))
-    if term == "peak":
-        tau_index = problem.layout.tau_index.ravel()
-        tau = x[tau_index]
-        peak = float(np.abs(tau).max())
-        candidates = np.flatnonzero(np.abs(tau) >= (1.0 - share) * peak)
-        rows = len(candidates)
-        rows_z = sp.csr_matrix((np.sign(tau[candidates]), (np.arange(rows), position[tau_index[candidates]])), shape=(rows, len(free)))
-        rows_e = sp.csr_matrix(-np.ones((rows, 1)))
-        return LinearModel(peak, np.zeros(len(free)), np.ones(1), rows_z, rows_e, peak - np.abs(tau[candidates]))
+    if term == "peak":  # the forces at the nodes and between them (problem/between_forces.py)
+        near = peak_candidates(problem, x, share)
+        rows_z = (sp.diags(near.signs) @ near.rows.tocsc()[:, free]).tocsr()
+        rows_e = sp.csr_matrix(-np.ones((len(near.values), 1)))
+        return LinearModel(near.peak, np.zeros(len(free)), np.ones(1), rows_z, rows_e, near.margins)
     if term == "work":
         parts = [task.power_jacobian(x) + (task.weights,) for task in measures.tasks.values()]
         largest = max(float(np.abs(powers).max(initial=0.0)) for powers, _, _ in parts)

@@ -24,16 +24,16 @@ NUMERICAL_FAILURES = (np.linalg.LinAlgError, ArithmeticError, RuntimeError, Valu
 
 
 def point_record(problem: CoDesignProblem, x: np.ndarray, iteration: int, request: str = "", fraction: float = 1.0, message: str = "", timings=None) -> IterationRecord:
-    peak, frame, actuator = problem.peak(x)
+    peak = problem.peak(x)
     return IterationRecord(
         iteration=iteration,
         request=request,
         fraction=fraction,
         status="full" if fraction >= 1.0 else "partial",
         message=message,
-        peak_actuator_force=peak,
-        peak_actuator=problem.robot.actuator_names[actuator],
-        peak_frame=frame,
+        peak_actuator_force=peak.force,
+        peak_actuator=problem.robot.actuator_names[peak.actuator],
+        peak_frame=peak.frame,
         constraint_error=problem.constraint_error(x),
         inequality_violation=problem.inequality_violation(x),
         design=problem.design_dict(x),

@@ -24,7 +24,11 @@ class ForceDriven:
     pin_design: bool = False
 
     def request(self, problem: CoDesignProblem, x: np.ndarray) -> EditRequest:
-        peak, frame, actuator = problem.peak(x)
+        # The paper's rule pins a force variable: the largest at the nodes (on the Hermite curve the
+        # peak can lie between them, where no variable is; the minimax strategy lowers that one).
+        forces = np.abs(problem.layout.tau(x))
+        frame, actuator = (int(k) for k in np.unravel_index(np.argmax(forces), forces.shape))
+        peak = float(forces[frame, actuator])
         index = problem.layout.tau_index[frame, actuator]
         pinned, delta = [index], [-self.rate * x[index]]
         if self.pin_design:
