@@ -591,7 +591,7 @@ def test_a_folded_mimic_joint_exports_as_a_joint_that_follows_its_master(tmp_pat
     holds it at its master: at comorph's state the constraint is met and the hand is where comorph
     puts it."""
     from comorph.model.urdf_import import imported
-    from comorph.verify.dense_dynamics import PinocchioTwin
+    from comorph.replay.dense_dynamics import PinocchioTwin
 
     urdf = tmp_path / "mimic.urdf"
     urdf.write_text((Path(__file__).parent / "data" / "legged_tree.urdf").read_text().replace(

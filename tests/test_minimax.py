@@ -37,6 +37,30 @@ def test_one_step_brings_every_force_within_the_band_to_first_order(spec_path, t
     assert problem.peak_actuator_force(x1) <= band + 1e-3 * peak
 
 
+@pytest.mark.parametrize("spec_path", SPECS, ids=IDS)
+def test_a_step_corrected_to_second_order_lands_on_its_band(spec_path):
+    """A 10 % cut is far enough for the dynamics' curvature to show: the first-order step ends off
+    the equalities (E 1e-4 to 0.15) and its forces off the band; corrected, x + dx is on the
+    equalities to E <= 1e-8, every force near the peak within 0.1 % of the cut of its band, every
+    inequality holds, and the retraction barely moves it."""
+    problem = problem_in(spec_path, "hermite")
+    x0 = problem.initial_guess()
+    lin = Linearization.at(problem, x0)
+    step = solve_minimax_step(problem, lin, x0, rate=0.1)
+    assert step.dx is not None and step.fraction == 1.0 and step.corrected is not None
+    dx = step.corrected()
+    peak = problem.peak(x0).force
+    band, cut = 0.9 * peak, 0.1 * peak
+    first_order = problem.constraint_error(x0 + step.dx)
+    assert first_order > 1e-5
+    assert problem.constraint_error(x0 + dx) <= max(1e-8, 1e-6 * first_order)
+    assert problem.inequality_violation(x0 + dx) <= 1e-9
+    assert problem.peak(x0 + dx).force <= band + 1e-3 * cut
+    x1 = retract(problem, x0 + dx)
+    assert np.abs(x1 - (x0 + dx)).max() <= 1e-3 * np.abs(step.dx).max()
+    assert problem.peak(x1).force <= band + 1e-3 * cut
+
+
 @pytest.mark.parametrize("transcription", TRANSCRIPTIONS)
 @pytest.mark.parametrize("spec_path", SPECS, ids=IDS)
 def test_every_accepted_iteration_is_valid_and_the_peak_falls_monotonically(spec_path, transcription):

@@ -19,7 +19,8 @@ import pytest
 
 import comorph
 from comorph.examples import bundled_spec
-from comorph.replay.replay_reference import reference_motion
+from comorph.replay.dense_dynamics import dense_dynamics
+from comorph.replay.replay_reference import reference_forces, reference_motion
 from comorph.replay.simulate import SimulationOptions, pearson, simulate
 from conftest import FOURBAR_ARM
 
@@ -200,8 +201,37 @@ def test_legged_reference_is_the_motion_curve_and_passes_the_frames(quadruped_pr
                 assert np.abs(during - during[0]).max() < 2.5e-3
 
 
-def test_the_feed_forward_is_forces_at(manipulator, manipulator_x0):
-    """The replay's predicted (feed-forward) profile is problem.forces_at on the physics step grid."""
-    report = simulate(manipulator, manipulator_x0, SimulationOptions(max_timestep=0.01))
-    tau, _ = manipulator.forces_at(manipulator_x0, report.trace.times)
-    assert np.allclose(report.trace.predicted_force, tau, rtol=0, atol=1e-12)
+def test_the_feed_forward_is_the_curves_inverse_dynamics(manipulator, points):
+    """The replay's feed-forward is Pinocchio's inverse dynamics of the motion curve at the physics
+    steps (1 ms apart at most: exact there), and at the force nodes those are the optimised forces."""
+    x = points["optimised"]
+    report = simulate(manipulator, x, SimulationOptions(max_timestep=0.01))
+    dense = dense_dynamics(manipulator, x, report.trace.times)
+    assert np.allclose(report.trace.predicted_force, dense.actuator_force, rtol=0, atol=1e-9)
+    at_nodes = reference_forces(manipulator, x, manipulator.node_times)
+    scale = np.abs(manipulator.layout.tau(x)).max()
+    assert np.abs(at_nodes - manipulator.layout.tau(x)).max() < 1e-6 * scale
+
+
+def test_a_finer_replay_grid_interpolates_the_feed_forward_within_a_millisecond(manipulator, points):
+    """Past 1 kHz the inverse dynamics are sampled every millisecond and linear between: off by
+    far less than a newton from the exact forces at every 0.1 ms step."""
+    x = points["optimised"]
+    start, end = manipulator.node_times[0], manipulator.node_times[-1]
+    times = np.linspace(start, end, round((end - start) / 1e-4) + 1)  # 0.1 ms apart
+    exact = dense_dynamics(manipulator, x, times).actuator_force
+    sampled = reference_forces(manipulator, x, times)
+    assert np.abs(sampled - exact).max() < 1e-3 * np.abs(exact).max()
+    assert not np.array_equal(sampled, exact)  # it did interpolate
+
+
+@pytest.mark.parametrize("label", ["initial", "optimised"])
+def test_an_arm_replay_tracks_its_curve_to_micro_radians(replays, label):
+    """With the curve's inverse dynamics as feed-forward and the servo's velocity reference at the
+    half steps of MuJoCo's semi-implicit integrator, the PD loop has almost nothing to correct: the
+    joints stay within 0.1 mrad of the curve and the servos add under 1 % to the peak. (With the
+    planned forces' straight lines between nodes and velocities read at the whole steps, the UR5
+    fell 2.8 mrad behind and its replayed peak was 22 % above the prediction.)"""
+    report = replays[label, True]
+    assert report.joint_error_max < 1e-4
+    assert report.peak_simulated == pytest.approx(max(report.peak_predicted_force.values()), rel=0.01)

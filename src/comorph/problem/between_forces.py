@@ -8,7 +8,7 @@ actuator forces the motion then needs are the equation of motion's:
 
 r_j the joint rows of the residual (residuals.EquationOfMotion), tau(t) and f(t) linear between the
 two nodes around t; where the actuators span the joints, u = R_j^-1 (ID_j - J_j' f(t)) whatever
-tau(t) is. That is the dense check's force (verify/dense_dynamics.py) at a point. The optimiser's
+tau(t) is. That is the dense check's force (replay/dense_dynamics.py) at a point. The optimiser's
 peak is the largest of the node forces and of u at the check points between nodes: late in legged
 runs the force between nodes had risen 19-22 % above the peak at the nodes.
 """

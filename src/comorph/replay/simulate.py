@@ -6,10 +6,11 @@ The controller at every physics step, for the design and motion of one point x:
   the optimiser, the exports and the dense check read (replay_reference); the simulation starts on
   it at t = 0: a floating base at its planned pose and velocity, every four-bar closed
   (mujoco_state);
-- feed-forward: the optimised actuator forces between the force nodes as `problem.forces_at`
-  gives them (linear between nodes), sent as the controls of the MJCF's motors (on the tendon of a
-  linear actuator, on the crank hinge of a four-bar, so the servo torque reaches the joint through
-  the simulated linkage);
+- feed-forward: the actuator forces the curve needs, its inverse dynamics with the planned contact
+  forces (replay_reference.reference_forces: the optimised forces at the force nodes, the dynamics
+  between them rather than the planned forces' straight lines), sent as the controls of the MJCF's
+  motors (on the tendon of a linear actuator, on the crank hinge of a four-bar, so the servo torque
+  reaches the joint through the simulated linkage);
 - feedback: a PD servo on every joint, tau_pd = Kp (q_ref - q) + Kd (qd_ref - qd), with constant
   gains like a real servo's, acting on the joint directly (PD on joints does not map onto linear
   actuators or linkages one to one; in joint space the feedback is the same for every design).
@@ -21,7 +22,9 @@ The controller at every physics step, for the design and motion of one point x:
   weight, and the quadruped buckled while standing still. The servo is MuJoCo's joint spring
   (stiffness Kp, its reference moved to q_ref every step) and joint damping Kd, with Kd qd_ref as
   an applied force, integrated with MuJoCo's implicitfast integrator, which treats the damping
-  implicitly: explicit PD forces went unstable on the light legs at 1 ms steps. Each step runs
+  implicitly: explicit PD forces went unstable on the light legs at 1 ms steps. MuJoCo's
+  velocities are those of the half steps (see simulate), and the servo's velocity reference is
+  read there too. Each step runs
   mj_step1 (kinematics at the current state), records, then mj_step2.
 - nothing acts on a floating base: it moves only through the feet's contacts with the ground (foot
   spheres on a plane with the task's friction coefficient), as in the paper's hardware test, which
@@ -30,7 +33,7 @@ The controller at every physics step, for the design and motion of one point x:
 The physics step is the largest step not above `max_timestep` that divides the frame interval,
 so every frame falls on a step. The simulated actuator force is the feed-forward plus the PD
 torque mapped to actuator space by least squares on the moment arms R(q) (minimum norm where R
-has a null space); its Pearson correlation with the predicted (interpolated) profile is reported
+has a null space); its Pearson correlation with the predicted (feed-forward) profile is reported
 per actuator, as the paper's hardware test reported 0.7 for its measured currents. It is high
 partly by construction, since the feed-forward is part of both.
 
@@ -63,7 +66,7 @@ from comorph.plan.inverse_kinematics import target_vector
 from comorph.problem.problem import CoDesignProblem
 from comorph.record.run_points import RunPoints, load_run_points, task_problems
 from comorph.record.run_record import write_atomically
-from comorph.replay.replay_reference import reference_forces, reference_motion
+from comorph.replay.replay_reference import reference_forces, reference_motion, velocity_reference
 
 JOINT_RANGE_TOLERANCE = 1e-3  # rad: MuJoCo's soft joint limits let a joint sink this far past its range
 # Default physics steps. With contacts the stiff servos of light swing legs need a finer step: on the
@@ -93,7 +96,7 @@ class SimulationTrace:
     q: np.ndarray  # (steps + 1, nq) simulated
     q_reference: np.ndarray  # (steps + 1, nq)
     simulated_force: np.ndarray  # (steps + 1, na) feed-forward + PD mapped to actuators
-    predicted_force: np.ndarray  # (steps + 1, na) the optimised profile, interpolated
+    predicted_force: np.ndarray  # (steps + 1, na) the feed-forward: the forces the curve needs
     end_effector: np.ndarray  # (frames, 3 * n_end_effectors) simulated at the frame times (NaN if not reached)
     actuator_lengths: np.ndarray  # (steps + 1, n linear) simulated
     base_tilt: np.ndarray  # (steps + 1,) rad between simulated and planned base z axes (0 for a fixed base)
@@ -208,7 +211,12 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
 
     steps = substeps * (plan.frames - 1)
     times = np.arange(steps + 1) * timestep
-    q_reference, qd_reference = reference_motion(problem, x, times)
+    q_reference, _ = reference_motion(problem, x, times)
+    # MuJoCo's step is semi-implicit: v_{n+1} = v_n + dt a(q_n, v_n), q_{n+1} = q_n + dt v_{n+1}, so
+    # its velocities are those of the half steps, v_n ~ v(t_n - dt/2) (leapfrog), and the implicit
+    # damping acts on v_{n+1} ~ v(t_n + dt/2). Read as velocities at t_n, the replay led the plan by
+    # half a step (1 ms steps: the UR5's shoulder servo pushed 5 N m against it).
+    qd_half = velocity_reference(problem, x, times + 0.5 * timestep)
     predicted = reference_forces(problem, x, times)
     feed_forward = predicted if options.feed_forward else np.zeros_like(predicted)
 
@@ -218,7 +226,7 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
     model.jnt_stiffness[joint_ids] = kp
     model.dof_damping[joint_dof] = kd
     data.qpos[:] = coordinates.qpos(q_reference[0])
-    data.qvel[:] = coordinates.qvel(q_reference[0], qd_reference[0])
+    data.qvel[:] = coordinates.qvel(q_reference[0], velocity_reference(problem, x, np.array([-0.5 * timestep]))[0])
 
     n_fourbars = len(robot.fourbar_indices)
     q = np.empty((steps + 1, robot.nq))
@@ -231,18 +239,20 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
         # The servos: springs towards q_ref (MuJoCo's passive forces, computed in mj_step1),
         # damping towards qd_ref (the damping's -Kd qd is MuJoCo's, the Kd qd_ref an applied force).
         model.qpos_spring[coordinates.joint_qpos] = q_reference[n, joints]
-        data.qfrc_applied[joint_dof] = kd * qd_reference[n, joints]
+        data.qfrc_applied[joint_dof] = kd * qd_half[n, joints]
         data.ctrl[act] = feed_forward[n]
         mujoco.mj_step1(model, data)  # kinematics and passive forces at the current state
         q[n] = coordinates.q(data.qpos, q_reference[n])
         crank[n] = data.qpos[coordinates.crank_qpos]
         loop_gap[n] = coordinates.loop_gaps(data)
-        pd_torque[n] = kp * (q_reference[n, joints] - q[n, joints]) + kd * (qd_reference[n, joints] - data.qvel[joint_dof])
+        spring = kp * (q_reference[n, joints] - q[n, joints])
         if n % substeps == 0:  # a frame time
             end_effector[n // substeps] = np.concatenate([data.site_xpos[s] for s in sites]) if sites else []
         if n == steps:
+            pd_torque[n] = spring + kd * (qd_half[n - 1, joints] - data.qvel[joint_dof]) if n else spring
             break
         mujoco.mj_step2(model, data)
+        pd_torque[n] = spring + kd * (qd_half[n, joints] - data.qvel[joint_dof])  # the damping acted on v_{n+1}
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:  # MuJoCo reset the state: stop here
             stopped = f"the simulation became unstable at t = {times[n]:.3f} s"
             break

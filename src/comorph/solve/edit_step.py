@@ -9,6 +9,7 @@ LP finds the largest reachable fraction t of dy and the step says so.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -87,6 +88,9 @@ class EditStep:
     reachable: bool  # False when no change at all can be made
     message: str
     timings: dict = field(default_factory=dict)
+    # The same step corrected to second order, on demand (None when the request has no such
+    # correction): tried when this one fails its checks, before a smaller step (solve/minimax.py).
+    corrected: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
 
 
 def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None = None, margin: float = INEQUALITY_MARGIN) -> np.ndarray:

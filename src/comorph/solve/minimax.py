@@ -16,6 +16,15 @@ of it (band (1 - theta rate) peak) and the step takes 0.99 theta, as the edit st
 Retraction, acceptance (E and inequality check) and halving are those of Algorithm 1, with one
 more condition: the peak after the retraction must be below the peak before (a descent check;
 near a toggle or singular pose the linearisation can be poor enough that a step raises it).
+
+Second-order correction (Nocedal & Wright, section 18.3, the remedy of the Maratos effect): the
+step is solved again with rows that expect what the equalities, the inequalities and the forces
+near the peak did at x + dx beyond their linearisation, c = f(x + dx) - f(x) - J dx, so the
+answer lands on them to second order. Near a minimax point the band's forces include those
+between nodes, which are the dynamics' residuals over moment arms: curved in q, so a first-order
+step that asked for 0.02 N less raised them by 0.07 N, and its retraction, which knows nothing of
+the peak, shifted the peak actuator's forces by 0.07 N more. At the quick start's stall (146.1 N,
+no share of the step lowering the peak) a corrected full step lands 0.02 N from its 144.64 N band.
 """
 
 from __future__ import annotations
@@ -27,7 +36,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from comorph.problem.between_forces import peak_candidates
+from comorph.problem.between_forces import PeakCandidates, peak_candidates
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import (
     REACHABLE_FRACTION_TIME_LIMIT,
@@ -46,6 +55,10 @@ from comorph.solve.options import effort_text
 
 # Forces within this share of the peak (or 3 rates, if more) get a band row.
 CANDIDATE_SHARE = 0.1
+# Second-order corrections of a step, at most (module docstring). At the quick start's stall point
+# a full step landed on its band and stayed valid after its retraction with 6 (E 1.3e-9 before it).
+SECOND_ORDER_CORRECTIONS = 8
+CORRECTION_PROGRESS = 0.5  # a correction must shrink max |r(x + dx)| to this share, or they stop
 
 
 def solve_minimax_step(
@@ -91,12 +104,12 @@ def solve_minimax_step(
     # What each row of G_in bounds, stable across iterations (the band's candidates change).
     row_names = [("inequality", k) for k in range(A2z.shape[0])] + near.names
 
-    def solve(h: np.ndarray) -> np.ndarray | None:
+    def solve(b: np.ndarray, h: np.ndarray) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
         if solver is QPSolver.ACTIVE_SET:
             key = ("minimax", pin_design, held, tuple(near.names), weights)  # G depends on these only (at this point)
             least_norm = lin.least_norm_qp(key, A_eq, G_in, free)
-            u = least_norm.solve(b_eq, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
+            u = least_norm.solve(b, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
             if u is not None:
                 if active_rows is not None:
                     active_rows.clear()
@@ -104,27 +117,47 @@ def solve_minimax_step(
                 return u
         fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
         options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
-        solution = solve_qp_quietly(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b_eq), fallback, **options)
+        solution = solve_qp_quietly(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b), fallback, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
         return solution.x
 
     missed = []  # answers found that missed the linearised rows (rejected below)
 
-    def qp(theta: float) -> np.ndarray | None:
-        u = solve(np.concatenate([h_in, h_band - theta * shrink]))
+    def qp(theta: float, errors: SecondOrderErrors | None = None) -> np.ndarray | None:
+        b, h, hb = b_eq, h_in, h_band - theta * shrink
+        if errors is not None:  # rows that expect what the last answer's point did beyond them
+            b, h, hb = b - errors.equalities, h + errors.inequalities, hb - near.signs * errors.forces
+        u = solve(b, np.concatenate([h, hb]))
         if u is None:
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - b_eq).max(initial=0.0) > equality_miss_allowed(lin.r):
+        if np.abs(A1z @ dz - b).max(initial=0.0) > equality_miss_allowed(lin.r):
             missed.append(theta)
             return None
-        if (-A2z @ dz - h_in).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - (h_band - theta * shrink)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+        if (-A2z @ dz - h).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - hb).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             missed.append(theta)
             return None
         dx = np.zeros(n)
         dx[free] = dz
+        return dx
+
+    def corrected(theta: float, dx: np.ndarray) -> np.ndarray:
+        """dx after second-order corrections (module docstring), until it lands or
+        SECOND_ORDER_CORRECTIONS were made; an answer that misses its rows ends them."""
+        target = (1.0 - theta * rate) * peak
+        errors = second_order_errors(problem, lin, x, dx, near, target)
+        for _ in range(SECOND_ORDER_CORRECTIONS):
+            if errors.landed:
+                break
+            better = qp(theta, errors)
+            if better is None:
+                break
+            after = second_order_errors(problem, lin, x, better, near, target)
+            if not after.landed and after.residual > CORRECTION_PROGRESS * errors.residual:
+                break  # the corrections stopped helping: keep the last answer that did
+            dx, errors = better, after
         return dx
 
     dx = qp(1.0)
@@ -137,7 +170,7 @@ def solve_minimax_step(
         h_in = lin.g - kept_margins
         dx = qp(1.0)
     if dx is not None:
-        return EditStep(dx, 1.0, True, "full step")
+        return EditStep(dx, 1.0, True, "full step", corrected=lambda: corrected(1.0, dx))
     # (A QP failure below is returned as reachable without dx: the caller tries a smaller band.
     # Near a minimax point many band rows are active at once and ProxQP can fail to converge.)
     # largest_reachable_fraction takes rows -A dz - in_y t <= h: band rows are G dz + shrink t <= h_band.
@@ -152,7 +185,44 @@ def solve_minimax_step(
     dx = qp(theta)
     if dx is None:
         return EditStep(None, 0.0, True, f"the step's quadratic program could not be solved ({solver.value}, then Clarabel) for the largest possible cut: a numerical failure")
-    return EditStep(dx, theta, True, f"only {theta:.1%} of the requested cut is reachable within the robot's limits; took that")
+    return EditStep(dx, theta, True, f"only {theta:.1%} of the requested cut is reachable within the robot's limits; took that", corrected=lambda: corrected(theta, dx))
+
+
+@dataclass(frozen=True)
+class SecondOrderErrors:
+    """What the constraints and the forces near the peak do at x + dx beyond their linearisation at
+    x (the equalities, the inequalities, the band's candidate forces, signed as in `near`), and
+    whether x + dx already lands on them."""
+
+    equalities: np.ndarray
+    inequalities: np.ndarray
+    forces: np.ndarray
+    landed: bool
+    residual: float  # max |r(x + dx)| of the equalities
+
+
+# A step has landed when x + dx is this close to the equalities (max |r|: the retraction then moves
+# it by about as much) and to its band (a share of the cut asked for).
+LANDING_RESIDUAL = 1e-9
+LANDING_SHARE = 1e-3
+
+
+def second_order_errors(problem: CoDesignProblem, lin: Linearization, x: np.ndarray, dx: np.ndarray, near: PeakCandidates, target: float) -> SecondOrderErrors:
+    """The errors of dx, and whether it landed: x + dx within LANDING_RESIDUAL of the equalities,
+    on the right side of every inequality, every candidate force below `target` (the band) to
+    within LANDING_SHARE of the cut."""
+    moved = x + dx
+    tau_index = problem.layout.tau_index.ravel()
+    between = problem.forces_between_points(moved).ravel() if any(name[0] == "between" for name in near.names) else None
+    forces = np.array([moved[tau_index[k]] if kind == "force" else between[k] for kind, k, _ in near.names])
+    r, g = problem.equalities.calc(moved), problem.inequalities.calc(moved)
+    cut = near.peak - target
+    landed = (
+        np.abs(r).max(initial=0.0) <= max(LANDING_RESIDUAL, np.abs(lin.r).max(initial=0.0))
+        and (-g).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
+        and (near.signs * forces - target).max(initial=-np.inf) <= LANDING_SHARE * cut
+    )
+    return SecondOrderErrors(r - lin.r - lin.A1 @ dx, g - lin.g - lin.A2 @ dx, forces - near.values - near.rows @ dx, bool(landed), float(np.abs(r).max(initial=0.0)))
 
 
 @dataclass(frozen=True)

@@ -168,17 +168,20 @@ def take_step(
             scale /= 2.0
             continue
         t0 = time.perf_counter()
-        candidate, error, violation, failed = _retracted(problem, x + step.dx)
+        trial = _tried(problem, x, step.dx, options, objective, before, lowered, request.descent)
+        corrected = False
+        if not trial.accepted and not trial.failed and step.corrected is not None:  # rejected: the step corrected to second order, before a smaller one
+            dx = step.corrected()
+            if dx is not step.dx:
+                trial, corrected = _tried(problem, x, dx, options, objective, before, lowered, request.descent), True
         timings["retraction"] += time.perf_counter() - t0
+        candidate, error, violation, failed, valid, after, broken = trial.candidate, trial.error, trial.violation, trial.failed, trial.valid, trial.after, trial.broken
         if failed:
             failure, message = StopReason.ERROR_THRESHOLD, f"the retraction failed ({failed}) at {scale:.3g} of the request"
             scale, stiffness = _smaller_step(scale, stiffness, design_stiffness, problem, options)
             continue
-        valid = error <= options.error_threshold and violation <= options.inequality_tolerance
-        after = objective_value(problem, candidate, objective)
-        broken = broken_bound(problem, candidate, objective) if valid and lowered else ""
-        if valid and not broken and (not request.descent or after < before):
-            accepted = (candidate, scale * step.fraction, step.message)
+        if trial.accepted:
+            accepted = (candidate, scale * step.fraction, step.message + (" (corrected to second order)" if corrected else ""))
             break
         if valid:  # a descent request whose objective did not fall, or a bound broken: the steps shrink below use
             failure = StopReason.STALLED
@@ -204,6 +207,32 @@ def take_step(
     if limit:
         step_message += f"; limited by {limit}"
     return StepOutcome(candidate, fraction, step_message, None, limit, timings, stiffness, scale)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """A step's retracted point and its checks."""
+
+    candidate: np.ndarray
+    error: float  # E after the retraction
+    violation: float  # worst inequality violation after it
+    failed: str  # what failed numerically ('' if nothing)
+    valid: bool  # E and violation within the run's tolerances
+    after: float  # the objective there
+    broken: str  # a bound of the objective it breaks ('' if none)
+    accepted: bool
+
+
+def _tried(problem: CoDesignProblem, x: np.ndarray, dx: np.ndarray, options: OptimizeOptions, objective: ObjectiveOptions, before: float, lowered: bool, descent: bool) -> Trial:
+    """x + dx retracted and checked: accepted when valid, within the objective's bounds (force and
+    motion modes) and, for a descent request, with a lower objective than `before`."""
+    candidate, error, violation, failed = _retracted(problem, x + dx)
+    if failed:
+        return Trial(candidate, error, violation, failed, False, np.inf, "", False)
+    valid = error <= options.error_threshold and violation <= options.inequality_tolerance
+    after = objective_value(problem, candidate, objective)
+    broken = broken_bound(problem, candidate, objective) if valid and lowered else ""
+    return Trial(candidate, error, violation, "", valid, after, broken, valid and not broken and (not descent or after < before))
 
 
 def _smaller_step(scale: float, stiffness: float, start_stiffness: float, problem: CoDesignProblem, options: OptimizeOptions) -> tuple[float, float]:

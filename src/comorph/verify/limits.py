@@ -34,7 +34,7 @@ from comorph.export.mjcf_export import contacts_of
 from comorph.model import actuator_limits as actuator_limits_module
 from comorph.model.actuator_limits import actuator_limits
 from comorph.problem.problem import CoDesignProblem
-from comorph.verify.dense_dynamics import DenseDynamics
+from comorph.replay.dense_dynamics import DenseDynamics
 
 TOGGLE_SET = "fourbar_toggle_margin"
 ACTUATOR_LIMIT_UNITS = {"actuator_stroke": "m", "servo_range": "rad", TOGGLE_SET: "rad"}

@@ -33,8 +33,8 @@ from comorph.errors import ComorphError
 from comorph.problem.problem import CoDesignProblem
 from comorph.record.run_points import RunPoints, load_run_points, task_problems
 from comorph.record.run_record import write_atomically
+from comorph.replay.dense_dynamics import DYNAMICS_SOURCE, DenseDynamics, dense_dynamics
 from comorph.replay.simulate import SimulationOptions, SimulationReport, simulate
-from comorph.verify.dense_dynamics import DYNAMICS_SOURCE, DenseDynamics, dense_dynamics
 from comorph.verify.limits import LimitCheck, Tolerances, check_limits, model_limit
 from comorph.version import __version__
 
