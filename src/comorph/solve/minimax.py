@@ -17,14 +17,16 @@ Retraction, acceptance (E and inequality check) and halving are those of Algorit
 more condition: the peak after the retraction must be below the peak before (a descent check;
 near a toggle or singular pose the linearisation can be poor enough that a step raises it).
 
-Second-order correction (Nocedal & Wright, section 18.3, the remedy of the Maratos effect): the
-step is solved again with rows that expect what the equalities, the inequalities and the forces
-near the peak did at x + dx beyond their linearisation, c = f(x + dx) - f(x) - J dx, so the
-answer lands on them to second order. Near a minimax point the band's forces include those
-between nodes, which are the dynamics' residuals over moment arms: curved in q, so a first-order
-step that asked for 0.02 N less raised them by 0.07 N, and its retraction, which knows nothing of
-the peak, shifted the peak actuator's forces by 0.07 N more. At the quick start's stall (146.1 N,
-no share of the step lowering the peak) a corrected full step lands 0.02 N from its 144.64 N band.
+Second-order correction (Nocedal & Wright, section 18.3, the remedy of the Maratos effect): a
+step whose retracted point is rejected is solved again, before a smaller one is tried
+(optimize.take_step, EditStep.corrected), with rows that expect what the equalities, the
+inequalities and the forces near the peak did at x + dx beyond their linearisation,
+c = f(x + dx) - f(x) - J dx, repeatedly, so the answer lands on them. Near a minimax point the
+band's forces include those between nodes, which are the dynamics' residuals over moment arms:
+curved in q, so a first-order step that asked for 0.02 N less raised them by 0.07 N, and its
+retraction, which knows nothing of the peak, shifted the peak actuator's forces by 0.07 N more.
+At the quick start's stall of the first-order steps (146.1 N, no share of the step lowering the
+peak) a corrected full step lands on its 144.64 N band to 0.001 N.
 """
 
 from __future__ import annotations
