@@ -136,6 +136,12 @@ class PeakCandidates:
         """peak - |F_k| >= 0."""
         return self.peak - self.signs * self.values
 
+    def values_at(self, problem, x: np.ndarray) -> np.ndarray:
+        """The same forces F_k (signed, in this order) at another point x, exactly."""
+        tau = x[problem.layout.tau_index.ravel()]
+        between = problem.forces_between_points(x).ravel() if any(kind == "between" for kind, _, _ in self.names) else None
+        return np.array([tau[k] if kind == "force" else between[k] for kind, k, _ in self.names])
+
 
 def peak_candidates(problem, x: np.ndarray, share: float) -> PeakCandidates:
     """Every actuator force, at a node or between nodes, of magnitude >= (1 - share) * peak."""

@@ -216,7 +216,8 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
     # its velocities are those of the half steps, v_n ~ v(t_n - dt/2) (leapfrog), and the implicit
     # damping acts on v_{n+1} ~ v(t_n + dt/2). Read as velocities at t_n, the replay led the plan by
     # half a step (1 ms steps: the UR5's shoulder servo pushed 5 N m against it).
-    qd_half = velocity_reference(problem, x, times + 0.5 * timestep)
+    # qd_half[n] = qd_ref(t_n - dt/2): v_n's reference, and the damping's during step n is qd_half[n + 1].
+    qd_half = velocity_reference(problem, x, (np.arange(steps + 2) - 0.5) * timestep)
     predicted = reference_forces(problem, x, times)
     feed_forward = predicted if options.feed_forward else np.zeros_like(predicted)
 
@@ -226,7 +227,7 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
     model.jnt_stiffness[joint_ids] = kp
     model.dof_damping[joint_dof] = kd
     data.qpos[:] = coordinates.qpos(q_reference[0])
-    data.qvel[:] = coordinates.qvel(q_reference[0], velocity_reference(problem, x, np.array([-0.5 * timestep]))[0])
+    data.qvel[:] = coordinates.qvel(q_reference[0], qd_half[0])
 
     n_fourbars = len(robot.fourbar_indices)
     q = np.empty((steps + 1, robot.nq))
@@ -239,7 +240,7 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
         # The servos: springs towards q_ref (MuJoCo's passive forces, computed in mj_step1),
         # damping towards qd_ref (the damping's -Kd qd is MuJoCo's, the Kd qd_ref an applied force).
         model.qpos_spring[coordinates.joint_qpos] = q_reference[n, joints]
-        data.qfrc_applied[joint_dof] = kd * qd_half[n, joints]
+        data.qfrc_applied[joint_dof] = kd * qd_half[n + 1, joints]
         data.ctrl[act] = feed_forward[n]
         mujoco.mj_step1(model, data)  # kinematics and passive forces at the current state
         q[n] = coordinates.q(data.qpos, q_reference[n])
@@ -249,10 +250,10 @@ def simulate(problem: CoDesignProblem, x: np.ndarray, options: SimulationOptions
         if n % substeps == 0:  # a frame time
             end_effector[n // substeps] = np.concatenate([data.site_xpos[s] for s in sites]) if sites else []
         if n == steps:
-            pd_torque[n] = spring + kd * (qd_half[n - 1, joints] - data.qvel[joint_dof]) if n else spring
+            pd_torque[n] = spring + kd * (qd_half[n, joints] - data.qvel[joint_dof])
             break
         mujoco.mj_step2(model, data)
-        pd_torque[n] = spring + kd * (qd_half[n, joints] - data.qvel[joint_dof])  # the damping acted on v_{n+1}
+        pd_torque[n] = spring + kd * (qd_half[n + 1, joints] - data.qvel[joint_dof])  # the damping acted on v_{n+1}
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:  # MuJoCo reset the state: stop here
             stopped = f"the simulation became unstable at t = {times[n]:.3f} s"
             break

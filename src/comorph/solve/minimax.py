@@ -214,9 +214,7 @@ def second_order_errors(problem: CoDesignProblem, lin: Linearization, x: np.ndar
     on the right side of every inequality, every candidate force below `target` (the band) to
     within LANDING_SHARE of the cut."""
     moved = x + dx
-    tau_index = problem.layout.tau_index.ravel()
-    between = problem.forces_between_points(moved).ravel() if any(name[0] == "between" for name in near.names) else None
-    forces = np.array([moved[tau_index[k]] if kind == "force" else between[k] for kind, k, _ in near.names])
+    forces = near.values_at(problem, moved)
     r, g = problem.equalities.calc(moved), problem.inequalities.calc(moved)
     cut = near.peak - target
     landed = (
