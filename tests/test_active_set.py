@@ -5,7 +5,7 @@ import pytest
 import qpsolvers
 import scipy.sparse as sp
 
-from comorph.solve.active_set import solve_least_norm_qp
+from comorph.solve.active_set import _BorderedKKT, solve_least_norm_qp
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -25,3 +25,58 @@ def test_active_set_matches_clarabel_on_random_problems(seed):
     assert u is not None
     assert np.abs(A @ u - b).max() < 1e-9 and (G @ u - h).max() < 1e-9
     assert np.allclose(u, reference, atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_dependent_rows_whose_right_hand_sides_disagree_get_the_least_squares_answer(seed):
+    """A point's own residual can make dependent equality rows disagree (6e-7 on Tetrabot's walk).
+    No u satisfies them; the answer must be the one for their average, as the regularised solve
+    gives, not drift while refinement chases an exact solution (which grows the multipliers
+    without bound: 0.002 past an inequality after 5 steps on the walk, and the passes cycled)."""
+    rng = np.random.default_rng(seed)
+    n, m, k = 40, 15, 60
+    A = sp.random(m, n, density=0.3, random_state=seed, format="csc")
+    A2 = sp.vstack([A, A[:3]], format="csc")  # three rows twice
+    x_feasible = rng.normal(size=n)
+    b = A @ x_feasible
+    disagreement = 1e-6 * rng.choice([-1.0, 1.0], size=3)
+    b2 = np.concatenate([b, b[:3] + disagreement])
+    G = sp.random(k, n, density=0.2, random_state=seed + 100, format="csr")
+    h = G @ x_feasible + rng.uniform(0.0, 0.5, size=k)
+    u = solve_least_norm_qp(A2, b2, G, h)
+    averaged = b.copy()
+    averaged[:3] += disagreement / 2.0
+    tight = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
+    reference = qpsolvers.solve_qp(2 * sp.identity(n, format="csc"), np.zeros(n), G.tocsc(), h, A, averaged, solver="clarabel", **tight)
+    assert u is not None
+    assert (G @ u - h).max() < 1e-9
+    assert np.abs(A2 @ u - b2).max() <= 0.5 * np.abs(disagreement).max() + 1e-10
+    assert np.allclose(u, reference, atol=1e-8)
+
+
+def test_a_refinement_step_that_raises_the_residual_is_undone(monkeypatch):
+    """Refinement is kept only while it lowers the KKT residual: where it cannot (dependent rows
+    that disagree, in exact arithmetic; here every correction is spoiled on purpose) the answer
+    is the last one before the residual rose, not the drifted one."""
+    rng = np.random.default_rng(7)
+    n, m = 30, 12
+    A = sp.random(m, n, density=0.3, random_state=7, format="csc")
+    b = A @ rng.normal(size=n)
+    G = sp.random(5, n, density=0.3, random_state=8, format="csr")
+    kkt = _BorderedKKT(A, G)
+    h = np.full(5, 10.0)
+    refined, _ = kkt.solve([0, 1], b, h)
+    original = _BorderedKKT._solve_regularized
+    corrections = []
+
+    def spoiled(self, working, r, s, y0=None):
+        y, mu = original(self, working, r, s, y0)
+        corrections.append(1)
+        if len(corrections) > 1:  # the first call is the answer, the rest are refinement steps
+            y = y + 1e-3 * rng.normal(size=y.shape)
+        return y, mu
+
+    monkeypatch.setattr(_BorderedKKT, "_solve_regularized", spoiled)
+    u, _ = kkt.solve([0, 1], b, h)
+    assert len(corrections) == 2  # one refinement step tried, undone, and no more
+    assert np.allclose(u, refined, atol=1e-8)

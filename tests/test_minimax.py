@@ -6,8 +6,11 @@ import pytest
 from comorph import EditMode, OptimizeOptions
 from comorph.errors import ComorphError
 from comorph.examples import bundled_specs
+from comorph.problem.between_forces import peak_candidates
+from comorph.solve import minimax
+from comorph.solve.active_set import LeastNormQP
 from comorph.solve.edit_step import Linearization
-from comorph.solve.minimax import solve_minimax_step
+from comorph.solve.minimax import second_order_errors, solve_minimax_step
 from comorph.solve.optimize import optimize_minimax
 from comorph.solve.retraction import retract
 from conftest import TRANSCRIPTIONS, problem_in
@@ -59,6 +62,29 @@ def test_a_step_corrected_to_second_order_lands_on_its_band(spec_path):
     x1 = retract(problem, x0 + dx)
     assert np.abs(x1 - (x0 + dx)).max() <= 1e-3 * np.abs(step.dx).max()
     assert problem.peak(x1).force <= band + 1e-3 * cut
+
+
+def test_a_correction_the_active_set_qp_cannot_solve_ends_the_corrections_without_clarabel(monkeypatch):
+    """The corrections only refine a step already found: when the active-set QP fails on one, the
+    last answer stands and no fallback solver is started (Clarabel ran for minutes on a walk)."""
+    problem = problem_in(SPECS[0], "hermite")
+    x0 = problem.initial_guess()
+    lin = Linearization.at(problem, x0)
+    solve, calls = LeastNormQP.solve, []
+
+    def first_only(self, *args, **kwargs):  # the step's own QP is solved, every correction fails
+        calls.append(1)
+        return solve(self, *args, **kwargs) if len(calls) == 1 else None
+
+    fallbacks = []
+    monkeypatch.setattr(LeastNormQP, "solve", first_only)
+    monkeypatch.setattr(minimax, "solve_qp_quietly", lambda *args, **kwargs: fallbacks.append(1))
+    step = solve_minimax_step(problem, lin, x0, rate=0.1)
+    assert step.dx is not None and step.fraction == 1.0
+    assert not second_order_errors(problem, lin, x0, step.dx, peak_candidates(problem, x0, 0.3), 0.9 * problem.peak(x0).force).landed
+    dx = step.corrected()
+    assert len(calls) == 2 and not fallbacks  # one correction tried, by the active set only
+    assert np.array_equal(dx, step.dx)
 
 
 @pytest.mark.parametrize("transcription", TRANSCRIPTIONS)

@@ -112,6 +112,7 @@ class _BorderedKKT:
         y, mu = self._solve_regularized(working, r, s, y0)
         B = self._working_rows(working) if working else None
         size = 1.0 + max(np.abs(r).max(initial=0.0), np.abs(s).max(initial=0.0))
+        previous = None  # (residual, y, mu) before the last refinement step
         for _ in range(REFINEMENT_STEPS if refine else 0):  # against the unregularised system
             residual_r = r - self.K @ y
             if working:
@@ -119,8 +120,17 @@ class _BorderedKKT:
                 residual_s = s - B @ y[: self.n]
             else:
                 residual_s = np.zeros(0)
-            if max(np.abs(residual_r).max(initial=0.0), np.abs(residual_s).max(initial=0.0)) <= 1e-14 * size:
+            residual = max(np.abs(residual_r).max(initial=0.0), np.abs(residual_s).max(initial=0.0))
+            if residual <= 1e-14 * size:
                 break  # refined to rounding: more steps change nothing
+            if previous is not None and residual > previous[0]:
+                # Dependent rows whose right-hand sides disagree (a point's own residual, 6e-7 on
+                # Tetrabot's walk) have no exact solution: refining towards one grows the
+                # multipliers without bound and drifts u (0.002 past an inequality in 5 steps,
+                # while the residual first rose, 8.11e-7 to 8.15e-7). Keep the better answer.
+                y, mu = previous[1], previous[2]
+                break
+            previous = (residual, y, mu)
             dy, dmu = self._solve_regularized(working, residual_r, residual_s)
             y, mu = y + dy, mu + dmu
         return y[: self.n], mu

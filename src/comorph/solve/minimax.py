@@ -106,8 +106,9 @@ def solve_minimax_step(
     # What each row of G_in bounds, stable across iterations (the band's candidates change).
     row_names = [("inequality", k) for k in range(A2z.shape[0])] + near.names
 
-    def solve(b: np.ndarray, h: np.ndarray) -> np.ndarray | None:
-        """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does."""
+    def solve(b: np.ndarray, h: np.ndarray, fallback: bool = True) -> np.ndarray | None:
+        """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does
+        (unless not `fallback`)."""
         if solver is QPSolver.ACTIVE_SET:
             key = ("minimax", pin_design, held, tuple(near.names), weights)  # G depends on these only (at this point)
             least_norm = lin.least_norm_qp(key, A_eq, G_in, free)
@@ -117,9 +118,11 @@ def solve_minimax_step(
                     active_rows.clear()
                     active_rows.update(row_names[k] for k in least_norm.working)
                 return u
-        fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
-        options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
-        solution = solve_qp_quietly(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b), fallback, **options)
+            if not fallback:
+                return None
+        other = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
+        options = {"eps_abs": 1e-10, "eps_rel": 0.0} if other is QPSolver.PROXQP else {}
+        solution = solve_qp_quietly(qpsolvers.Problem(P, np.zeros(len(free)), G_in, h, A_eq, b), other, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
         return solution.x
@@ -130,7 +133,11 @@ def solve_minimax_step(
         b, h, hb = b_eq, h_in, h_band - theta * shrink
         if errors is not None:  # rows that expect what the last answer's point did beyond them
             b, h, hb = b - errors.equalities, h + errors.inequalities, hb - near.signs * errors.forces
-        u = solve(b, np.concatenate([h, hb]))
+        # A correction the active-set QP cannot solve is not worth Clarabel's time: it only
+        # refines a step already found (on Tetrabot's walk, 3616 variables, Clarabel took 69 s
+        # per QP and an iteration whose corrections fell back to it ran over nine minutes), so
+        # the corrections end there.
+        u = solve(b, np.concatenate([h, hb]), fallback=errors is None)
         if u is None:
             return None
         dz = scale @ u
