@@ -289,3 +289,30 @@ def test_a_step_from_a_point_a_little_off_its_rows_is_not_rejected_for_missing_t
     assert len(result.history) == 2, result.message
     assert problem.peak_actuator_force(result.x) < problem.peak_actuator_force(x) - 10.0
     assert is_valid_start(problem, result.x)
+
+
+def tetrabot_continuous_walk() -> comorph.Spec:
+    """Tetrabot's walk on the Hermite curve: 17 frames (so four-foot support puts every lift-off and
+    touch-down on a frame), 5 collocation points per interval (README, "Motion in continuous time")."""
+    data = yaml.safe_load(bundled_spec("tetrabot", "walking.yaml").read_text())
+    data["task"].update(transcription="hermite", frames=17, collocation=5)
+    data["task"]["gait"]["four_foot_support"] = 0.25
+    return comorph.parse_spec(data, directory=bundled_spec("tetrabot", "walking.yaml").parent)
+
+
+def test_a_point_whose_residual_lies_along_dependent_rows_gets_its_step_from_the_active_set(monkeypatch):
+    """Tetrabot's continuous walk where a run spent minutes per iteration (19 iterations, 1.845 N m):
+    6.4e-7 of the point's 6.9e-7 residual lies along dependent equality rows, which no step can
+    meet. Refining against them drifted the active set's answer 0.0005 past an inequality, its
+    passes cycled and Clarabel took 69 s. The passes solve for the part a step can meet; the
+    step comes from the active set, within its rows."""
+    problem = comorph.problem_from_spec(tetrabot_continuous_walk())
+    x = np.load(Path(__file__).parent / "data" / "tetrabot_continuous_walk_at_1.85Nm.npy")
+    assert x.shape == (problem.layout.size,), "the stored point no longer fits the problem: store one from a run of this spec"
+    assert is_valid_start(problem, x) and problem.peak(x).force == pytest.approx(1.8454, abs=1e-4)
+    monkeypatch.setattr("comorph.solve.minimax.solve_qp_quietly", lambda *args, **kwargs: pytest.fail("fell back to Clarabel"))
+    lin = Linearization.at(problem, x)
+    step = solve_minimax_step(problem, lin, x, 0.01, active_rows=set())
+    assert step.dx is not None and step.fraction == 1.0, step.message
+    assert np.abs(lin.r + lin.A1 @ step.dx).max() <= max(1e-6, np.abs(lin.r).max())
+    assert (-(lin.g + lin.A2 @ step.dx)).max() <= 1e-7

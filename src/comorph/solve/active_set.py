@@ -48,7 +48,7 @@ class _BorderedKKT:
 
     def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix, stages: VariableStages | None = None):
         n, m = A.shape[1], A.shape[0]
-        self.n, self.G = n, G
+        self.n, self.A, self.G = n, A, G
         identity = sp.identity(n, format="csc")
         self.K = sp.bmat([[identity, A.T], [A, None]], format="csc")
         order = None if stages is None else kkt_order(A, stages)
@@ -138,6 +138,12 @@ class _BorderedKKT:
     def initial(self, b: np.ndarray) -> np.ndarray:
         return self.lu.solve(np.concatenate([np.zeros(self.n), b]))
 
+    def consistent(self, b: np.ndarray) -> np.ndarray:
+        """The part of b that steps can meet, A u for the regularised least-norm u of A u = b:
+        b less its component along dependent rows whose right-hand sides disagree, which no u
+        satisfies and which refinement would chase with ever larger multipliers."""
+        return self.A @ self.initial(b)[: self.n]
+
 
 # Past this many passes (one row in or out each, a re-solve each) a general QP solver is faster:
 # near a legged minimax optimum with 10^4 rows the passes ran 20 s and still did not settle.
@@ -184,6 +190,10 @@ def _active_set(kkt: _BorderedKKT, G: sp.csr_matrix, b: np.ndarray, h: np.ndarra
     """The primal active-set passes from the working set `start`; `final` (if given, else `start`)
     receives the working set of the answer. Passes pick rows from unrefined solves; a candidate
     answer is refined and checked again before it is returned."""
+    # A point's own residual (the right-hand side) can lie along dependent equality rows: on
+    # Tetrabot's continuous walk 6.4e-7 of its 6.9e-7 did, the refined passes drifted past an
+    # inequality, cycled, and Clarabel took 69 s. The passes solve for the part steps can meet.
+    b = kkt.consistent(b)
     y0 = kkt.initial(b)
     working = list(start)
     final = start if final is None else final
