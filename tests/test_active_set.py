@@ -5,7 +5,7 @@ import pytest
 import qpsolvers
 import scipy.sparse as sp
 
-from comorph.solve.active_set import _BorderedKKT, solve_least_norm_qp
+from comorph.solve.active_set import LeastNormQP, _BorderedKKT, solve_least_norm_qp
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -80,3 +80,18 @@ def test_a_refinement_step_that_raises_the_residual_is_undone(monkeypatch):
     u, _ = kkt.solve([0, 1], b, h)
     assert len(corrections) == 2  # one refinement step tried, undone, and no more
     assert np.allclose(u, refined, atol=1e-8)
+
+
+def test_the_part_of_b_along_dependent_rows_is_what_no_step_meets():
+    """LeastNormQP.unmeetable: nothing for a consistent right-hand side; for a row repeated with a
+    right-hand side off by d, the d / 2 by which the best u misses each copy (callers allow it).
+    (The regularisation leaves 1e-10 relative of a consistent b.)"""
+    rng = np.random.default_rng(3)
+    A = sp.random(15, 40, density=0.3, random_state=3, format="csc")
+    A = sp.vstack([A, A[:1]], format="csc")
+    b = A @ rng.normal(size=40)
+    qp = LeastNormQP(A, sp.csr_matrix((0, 40)))
+    assert qp.unmeetable(b) < 1e-9 * np.abs(b).max()
+    off = b.copy()
+    off[-1] += 1e-6
+    assert qp.unmeetable(off) == pytest.approx(0.5e-6, rel=1e-3)

@@ -316,3 +316,25 @@ def test_a_point_whose_residual_lies_along_dependent_rows_gets_its_step_from_the
     assert step.dx is not None and step.fraction == 1.0, step.message
     assert np.abs(lin.r + lin.A1 @ step.dx).max() <= max(1e-6, np.abs(lin.r).max())
     assert (-(lin.g + lin.A2 @ step.dx)).max() <= 1e-7
+
+
+@pytest.mark.parametrize(("stored", "peak", "rate"), [("1.90Nm", 1.9015, 0.01), ("1.83Nm", 1.8267, 0.0025)])
+def test_a_step_whose_refined_passes_do_not_settle_is_the_regularised_answer(monkeypatch, stored, peak, rate):
+    """Two later points of the same walk (iterations 15 and 19), where the active set cycled and
+    Clarabel gave up after 26 s. A has 87 dependent rows and 335 singular values below 1e-5 (of
+    893 at most): refinement moved the regularised answer 0.04 to meet 2e-7 of residual, past an
+    inequality, and the passes cycled. At the first point the fixed plan scale had also drifted
+    1.4e-11 past its bound, which made the QP infeasible (its two rows now both end on the bound);
+    at the second the regularised answer missed A dz = b by 1.02e-6, more than max |r| = 9.5e-7
+    allowed, because 8.5e-7 of b lies along the dependent rows. The step is the regularised
+    answer, within every inequality and off the equalities only by what no step can meet."""
+    problem = comorph.problem_from_spec(tetrabot_continuous_walk())
+    x = np.load(Path(__file__).parent / "data" / f"tetrabot_continuous_walk_at_{stored}.npy")
+    assert x.shape == (problem.layout.size,), "the stored point no longer fits the problem: store one from a run of this spec"
+    assert is_valid_start(problem, x) and problem.peak(x).force == pytest.approx(peak, abs=1e-4)
+    monkeypatch.setattr("comorph.solve.minimax.solve_qp_quietly", lambda *args, **kwargs: pytest.fail("fell back to Clarabel"))
+    lin = Linearization.at(problem, x)
+    step = solve_minimax_step(problem, lin, x, rate, active_rows=set())
+    assert step.dx is not None and step.fraction == 1.0, step.message
+    assert np.abs(lin.r + lin.A1 @ step.dx).max() <= 2.0 * max(1e-6, np.abs(lin.r).max())
+    assert (-(lin.g + lin.A2 @ step.dx)).max() <= 1e-7

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from comorph import EditMode, OptimizeOptions
 from comorph.errors import ComorphError
@@ -120,3 +121,20 @@ def test_the_cli_runs_the_minimax_strategy(tmp_path):
     assert history and all(h["request"].startswith("every actuator force within") for h in history)
     peaks = [h["peak_actuator_force"] for h in history]
     assert all(b < a for a, b in zip(peaks, peaks[1:]))  # minimax steps must lower the peak
+
+
+def test_the_two_rows_of_a_fixed_variable_that_drifted_pin_it_back_on_its_bound():
+    """A variable with equal bounds (Tetrabot's plan scale, fixed at 1) that the retraction left
+    1.4e-11 above them: one of its rows starts inside by 1.4e-11, the other outside. Asking the
+    first only not to get worse and the second to be repaired made every step's QP infeasible by
+    1.4e-11 (the active set cycled, Clarabel gave up after 26 s); both end on the bound."""
+    from comorph.solve.edit_step import inequality_margins
+
+    drift = 1.4e-11
+    g = np.array([drift, -drift, 0.5, -1e-12])  # x - lower, upper - x, an ordinary row, a row no variable enters
+    A2z = sp.csr_matrix(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]))
+    margins = inequality_margins(g, A2z, fixed=np.array([True, True, False, False]), margin=1e-4)
+    # Each row asks g + A2z dz >= margin: the fixed pair pins dz[0] to -drift, the others are met.
+    lower, upper = margins[0] - g[0], g[1] - margins[1]
+    assert lower <= upper and lower == pytest.approx(-drift, abs=1e-20)
+    assert margins[2] == 1e-4 and g[3] - margins[3] >= 0.0  # a row that cannot move only does not get worse

@@ -163,22 +163,49 @@ class LeastNormQP:
 
         self.working: list[int] = []  # the last solve's active rows: the next solve starts there
 
-    def solve(self, b: np.ndarray, h: np.ndarray, max_passes: int | None = None, start: list[int] | None = None) -> np.ndarray | None:
+    def solve(self, b: np.ndarray, h: np.ndarray, max_passes: int | None = None, start: list[int] | None = None, equality_slack: float = 0.0) -> np.ndarray | None:
         """u solving the QP, or None when the working set did not settle (use a general QP solver).
         By default up to a quarter of the inequality rows may enter (at most MAX_PASSES passes): a
         minimax step near the optimum has a band row active for most forces near the peak (a
         hundred on a walk).
-        `start` is a guess of the active rows (the passes correct a wrong guess)."""
+        `start` is a guess of the active rows (the passes correct a wrong guess). If the refined
+        passes do not settle, an unrefined answer that leaves A u = b by at most `equality_slack`
+        (and meets every inequality) is returned rather than None."""
         if self.kkt is None:
             return None
         max_passes = max(30, min(self.G.shape[0] // 4, MAX_PASSES)) if max_passes is None else max_passes
         if not self.working and start:  # a guess of the active rows, e.g. the last iteration's
             self.working = list(start)
+        candidates: list[tuple[float, np.ndarray, list[int]]] = []
         if self.working:  # a retry with nearby right-hand sides: warm start, else from scratch
-            u = _active_set(self.kkt, self.G, b, h, max_passes, self.working)
+            u = _active_set(self.kkt, self.G, b, h, max_passes, self.working, candidates=candidates)
             if u is not None:
                 return u
-        return _active_set(self.kkt, self.G, b, h, max_passes, [], self.working)
+        u = _active_set(self.kkt, self.G, b, h, max_passes, [], self.working, candidates)
+        if u is not None:
+            return u
+        return self._best_unrefined(candidates, equality_slack)
+
+    def unmeetable(self, b: np.ndarray) -> float:
+        """max |b - A u| for the regularised least-norm u of A u = b: the part of b along dependent
+        (or all but dependent) rows, which no step meets and the passes solve without."""
+        if self.kkt is None:
+            return 0.0
+        return float(np.abs(b - self.kkt.consistent(b)).max(initial=0.0))
+
+    def _best_unrefined(self, candidates: list[tuple[float, np.ndarray, list[int]]], equality_slack: float) -> np.ndarray | None:
+        """When the refined passes did not settle: the unrefined answer that met every row with
+        multipliers of the right sign and leaves A u = b least, if by at most `equality_slack`.
+        Equality rows so nearly dependent that the regularisation moves their solution (singular
+        values near sqrt(delta), as on Tetrabot's continuous walk) make refinement move u by 0.04
+        to meet 4e-7 of residual and then cycle; the regularised answer is the sensible step (the
+        retraction removes the residual it leaves, and callers check it against their tolerances)."""
+        acceptable = [c for c in candidates if c[0] <= equality_slack]
+        if not acceptable:
+            return None
+        _, u, working = min(acceptable, key=lambda c: c[0])
+        self.working = list(working)
+        return u
 
 
 def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np.ndarray, max_passes: int | None = None) -> np.ndarray | None:
@@ -186,10 +213,14 @@ def solve_least_norm_qp(A: sp.csc_matrix, b: np.ndarray, G: sp.csr_matrix, h: np
     return LeastNormQP(A, G).solve(b, h, max_passes)
 
 
-def _active_set(kkt: _BorderedKKT, G: sp.csr_matrix, b: np.ndarray, h: np.ndarray, max_passes: int, start: list[int], final: list[int] | None = None) -> np.ndarray | None:
+def _active_set(
+    kkt: _BorderedKKT, G: sp.csr_matrix, b: np.ndarray, h: np.ndarray, max_passes: int, start: list[int], final: list[int] | None = None, candidates: list | None = None
+) -> np.ndarray | None:
     """The primal active-set passes from the working set `start`; `final` (if given, else `start`)
     receives the working set of the answer. Passes pick rows from unrefined solves; a candidate
-    answer is refined and checked again before it is returned."""
+    answer is refined and checked again before it is returned. `candidates` (if given) receives
+    (max |A u - b|, u, working set) of each unrefined answer that the refined check rejected."""
+    original_b = b
     # A point's own residual (the right-hand side) can lie along dependent equality rows: on
     # Tetrabot's continuous walk 6.4e-7 of its 6.9e-7 did, the refined passes drifted past an
     # inequality, cycled, and Clarabel took 69 s. The passes solve for the part steps can meet.
@@ -223,8 +254,11 @@ def _active_set(kkt: _BorderedKKT, G: sp.csr_matrix, b: np.ndarray, h: np.ndarra
             u, multipliers = kkt.solve(working, b, h, y0, refine=refine)
             change, row = next_change(u, multipliers)
             if change == "done" and not refine:
+                unrefined = u
                 u, multipliers = kkt.solve(working, b, h, y0, refine=True)
                 change, row = next_change(u, multipliers)
+                if change != "done" and candidates is not None:
+                    candidates.append((float(np.abs(kkt.A @ unrefined - original_b).max(initial=0.0)), unrefined, list(working)))
         except np.linalg.LinAlgError:  # the working rows depend on each other
             return None
         if change == "done":

@@ -32,12 +32,15 @@ STEP_EQUALITY_TOLERANCE = 1e-6
 STEP_INEQUALITY_TOLERANCE = 1e-7
 
 
-def equality_miss_allowed(r: np.ndarray) -> float:
+def equality_miss_allowed(r: np.ndarray, unmeetable: float = 0.0) -> float:
     """How far a step may leave the linearised equalities A dx = -r: STEP_EQUALITY_TOLERANCE, or
     no further than the point already is off them (max |r|), whichever is larger. A point accepted
     with residuals of 1e-5 (a legged curve near its optimum, whose KKT solves no longer refine
-    below that) would otherwise reject every step however small; the retraction removes both."""
-    return max(STEP_EQUALITY_TOLERANCE, float(np.abs(r).max(initial=0.0)))
+    below that) would otherwise reject every step however small; the retraction removes both.
+    `unmeetable` (LeastNormQP.unmeetable) adds the part of the right-hand side that lies along
+    dependent rows: no step meets it, and its largest entry can exceed max |r| (on Tetrabot's
+    continuous walk 8.5e-7 of a 9.5e-7 residual, with 335 singular values of A below 1e-5)."""
+    return max(STEP_EQUALITY_TOLERANCE, float(np.abs(r).max(initial=0.0))) + unmeetable
 
 
 @dataclass(frozen=True)
@@ -95,12 +98,15 @@ class EditStep:
 
 def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None = None, margin: float = INEQUALITY_MARGIN) -> np.ndarray:
     """How far inside its bound each linearised inequality must end. A row that no free variable
-    enters (a pinned design parameter on its bound in motion mode), or that bounds a variable
-    with equal lower and upper bounds (`fixed`), cannot be pushed inside: it must only not get worse."""
-    movable = np.diff(sp.csr_matrix(A2z).indptr) > 0
-    if fixed is not None:
-        movable &= ~fixed
-    return np.where(movable, margin, np.minimum(margin, np.maximum(g, 0.0)))
+    enters (a pinned design parameter on its bound in motion mode) cannot move: it must only not
+    get worse. The two rows that bound a variable with equal lower and upper bounds (`fixed`)
+    cannot both be pushed inside: they end on the bound, which pins the variable there. (Asking one
+    only not to get worse and the other to be repaired contradicts them once the variable has
+    drifted: Tetrabot's fixed plan scale at 1 + 1.4e-11 made every step's QP infeasible by 1.4e-11,
+    the active set cycled and Clarabel gave up after 26 s.)"""
+    entered = np.diff(sp.csr_matrix(A2z).indptr) > 0
+    pinned = np.zeros_like(entered) if fixed is None else fixed & entered
+    return np.where(~entered, np.minimum(margin, g), np.where(pinned, 0.0, margin))
 
 
 def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
@@ -172,15 +178,20 @@ def solve_edit_step(
     A_eq, G_in = sp.csc_matrix(A1z @ scale), sp.csc_matrix(-A2z @ scale)
     P = sp.identity(len(free), format="csc") * 2.0
 
+    def allowed(t: float) -> float:
+        if solver is not QPSolver.ACTIVE_SET:
+            return equality_miss_allowed(lin.r)
+        return equality_miss_allowed(lin.r, lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).unmeetable(b_eq - eq_y * t))
+
     def satisfies(u: np.ndarray, t: float) -> bool:
         """Whether scaled step u really satisfies the linearised constraints."""
-        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > equality_miss_allowed(lin.r):
+        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > allowed(t):
             return False
         return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
 
     def solve(t: float) -> np.ndarray | None:
         if solver is QPSolver.ACTIVE_SET:
-            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t)
+            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowed(t))
             if u is not None and satisfies(u, t):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of

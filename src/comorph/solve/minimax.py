@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from comorph.problem.between_forces import PeakCandidates, peak_candidates
 from comorph.problem.problem import CoDesignProblem
+from comorph.solve.active_set import LeastNormQP
 from comorph.solve.edit_step import (
     REACHABLE_FRACTION_TIME_LIMIT,
     STEP_INEQUALITY_TOLERANCE,
@@ -106,17 +107,24 @@ def solve_minimax_step(
     # What each row of G_in bounds, stable across iterations (the band's candidates change).
     row_names = [("inequality", k) for k in range(A2z.shape[0])] + near.names
 
+    def least_norm() -> LeastNormQP:
+        key = ("minimax", pin_design, held, tuple(near.names), weights)  # G depends on these only (at this point)
+        return lin.least_norm_qp(key, A_eq, G_in, free)
+
+    def allowed(b: np.ndarray) -> float:
+        """How far an answer may miss A dz = b (equality_miss_allowed)."""
+        return equality_miss_allowed(lin.r, least_norm().unmeetable(b) if solver is QPSolver.ACTIVE_SET else 0.0)
+
     def solve(b: np.ndarray, h: np.ndarray, fallback: bool = True) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does
         (unless not `fallback`)."""
         if solver is QPSolver.ACTIVE_SET:
-            key = ("minimax", pin_design, held, tuple(near.names), weights)  # G depends on these only (at this point)
-            least_norm = lin.least_norm_qp(key, A_eq, G_in, free)
-            u = least_norm.solve(b, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None)
+            least_norm_qp = least_norm()
+            u = least_norm_qp.solve(b, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None, equality_slack=allowed(b))
             if u is not None:
                 if active_rows is not None:
                     active_rows.clear()
-                    active_rows.update(row_names[k] for k in least_norm.working)
+                    active_rows.update(row_names[k] for k in least_norm_qp.working)
                 return u
             if not fallback:
                 return None
@@ -142,7 +150,7 @@ def solve_minimax_step(
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - b).max(initial=0.0) > equality_miss_allowed(lin.r):
+        if np.abs(A1z @ dz - b).max(initial=0.0) > allowed(b):
             missed.append(theta)
             return None
         if (-A2z @ dz - h).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - hb).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:

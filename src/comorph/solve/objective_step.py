@@ -257,10 +257,12 @@ def solve_objective_step(
 
     def solve(theta: float) -> np.ndarray | None:
         bound = h - theta * shrink
-        u = None
+        u, allowed = None, equality_miss_allowed(lin.r)
         if solver is QPSolver.ACTIVE_SET:
             key = ("objective", pin_design, objective.kind.value, tuple(terms), G.shape, G.indices.tobytes(), G.data.tobytes())
-            u = lin.least_norm_qp(key, A_eq, G_in, free, total_extras).solve(b_eq, bound, start=start_rows or None)
+            least_norm = lin.least_norm_qp(key, A_eq, G_in, free, total_extras)
+            allowed = equality_miss_allowed(lin.r, least_norm.unmeetable(b_eq))
+            u = least_norm.solve(b_eq, bound, start=start_rows or None, equality_slack=allowed)
         if u is None:
             fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
             options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
@@ -270,7 +272,7 @@ def solve_objective_step(
             u = solution.x
         step = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A @ step - b_eq).max(initial=0.0) > equality_miss_allowed(lin.r) or (G @ step - bound).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+        if np.abs(A @ step - b_eq).max(initial=0.0) > allowed or (G @ step - bound).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             return None
         dx = np.zeros(n)
         dx[free] = step[: len(free)]
