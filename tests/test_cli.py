@@ -219,7 +219,7 @@ def test_examples_lists_every_bundled_example_and_copies_one(tmp_path):
         assert len(line.split()) > 3  # a description follows the name
     assert "manipulator_linear" in example_names() and "section 5.1" in text and "(spec.yaml)" in text
     comorph_cli("examples", "copy", "tetrabot", cwd=tmp_path)
-    assert sorted(p.name for p in (tmp_path / "tetrabot").iterdir()) == ["README.md", "both.yaml", "rolling.yaml", "rolling_continuous.yaml", "walking.yaml"]
+    assert sorted(p.name for p in (tmp_path / "tetrabot").iterdir()) == ["README.md", "both.yaml", "rolling.yaml", "rolling_continuous.yaml", "walking.yaml", "walking_continuous.yaml"]
     assert comorph.load_spec(tmp_path / "tetrabot" / "both.yaml").multi_task  # its {spec: rolling.yaml} tasks still resolve
     comorph_cli("examples", "copy", "manipulator_linear", tmp_path / "mine")
     assert (tmp_path / "mine" / "spec.yaml").read_text() == (comorph.examples.examples_directory() / "manipulator_linear" / "spec.yaml").read_text()

@@ -292,12 +292,10 @@ def test_a_step_from_a_point_a_little_off_its_rows_is_not_rejected_for_missing_t
 
 
 def tetrabot_continuous_walk() -> comorph.Spec:
-    """Tetrabot's walk on the Hermite curve: 17 frames (so four-foot support puts every lift-off and
-    touch-down on a frame), 5 collocation points per interval (README, "Motion in continuous time")."""
-    data = yaml.safe_load(bundled_spec("tetrabot", "walking.yaml").read_text())
-    data["task"].update(transcription="hermite", frames=17, collocation=5)
-    data["task"]["gait"]["four_foot_support"] = 0.25
-    return comorph.parse_spec(data, directory=bundled_spec("tetrabot", "walking.yaml").parent)
+    """Tetrabot's walk on the Hermite curve (examples/tetrabot/walking_continuous.yaml): 17 frames
+    (so four-foot support puts every lift-off and touch-down on a frame), 5 collocation points per
+    interval (README, "Motion in continuous time")."""
+    return comorph.load_spec(bundled_spec("tetrabot", "walking_continuous.yaml"))
 
 
 def test_a_point_whose_residual_lies_along_dependent_rows_gets_its_step_from_the_active_set(monkeypatch):

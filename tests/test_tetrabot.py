@@ -271,3 +271,21 @@ def test_a_roll_on_a_fixed_base_is_a_one_line_spec_error():
     with pytest.raises(SpecError) as info:
         comorph.parse_spec(data)
     assert str(info.value).startswith("task.gait: a roll gait needs a floating base"), str(info.value)
+
+
+def test_a_plan_scale_held_by_equal_bounds_is_never_the_tightest_limit_nor_moved_by_a_step(rolling, rolling_x0):
+    """kappa_z is held at 1 (lower = upper): always on its bound, so messages skip it unless it is
+    past it, and the minimax step leaves it exactly where it is (a QP that moved it to its own
+    tolerance drifted it 7e-10 in 60 iterations of the continuous walk, past the 1e-9 tolerance)."""
+    from comorph.solve.edit_step import Linearization
+    from comorph.solve.minimax import solve_minimax_step
+
+    held = rolling.layout.plan_scale_index[2]
+    assert "kappa_z" not in rolling.tightest_inequality(rolling_x0)
+    lin = Linearization.at(rolling, rolling_x0)
+    assert held in lin.fixed_columns
+    step = solve_minimax_step(rolling, lin, rolling_x0, 0.01)
+    assert step.dx is not None and step.dx[held] == 0.0
+    below = rolling_x0.copy()
+    below[held] -= 1e-6
+    assert "kappa_z at its lower bound" in rolling.tightest_inequality(below)

@@ -121,11 +121,16 @@ class ProblemEvaluation:
         return constraint_set.labels[row]
 
     def tightest_inequality(self, x: np.ndarray) -> str:
-        """The inequality closest to (or furthest past) its bound, in words, for messages."""
+        """The inequality closest to (or furthest past) its bound, in words, for messages; a
+        variable held by equal bounds (always on them) only if it is past them."""
         g = self.inequalities.calc(x)
         if g.size == 0:
             return "no inequality"
-        row = int(np.argmin(np.where(np.isfinite(g), g, -np.inf)))
+        g = np.where(np.isfinite(g), g, -np.inf)
+        g = np.where(self.inequalities.fixed_rows & (g >= 0.0), np.inf, g)
+        if not np.isfinite(g).any() and np.all(g > 0):
+            return "no inequality but bounds that hold a variable fixed"
+        row = int(np.argmin(g))
         margin = "undefined (the linkage cannot close)" if not np.isfinite(g[row]) else f"{g[row]:.3g}"
         for s in self.inequalities.sets:
             if row < s.rows:

@@ -163,20 +163,24 @@ class LeastNormQP:
 
         self.working: list[int] = []  # the last solve's active rows: the next solve starts there
 
-    def solve(self, b: np.ndarray, h: np.ndarray, max_passes: int | None = None, start: list[int] | None = None, equality_slack: float = 0.0) -> np.ndarray | None:
+    def solve(
+        self, b: np.ndarray, h: np.ndarray, max_passes: int | None = None, start: list[int] | None = None, equality_slack: float = 0.0, inequality_slack: float = FEASIBILITY_TOLERANCE
+    ) -> np.ndarray | None:
         """u solving the QP, or None when the working set did not settle (use a general QP solver).
         By default up to a quarter of the inequality rows may enter (at most MAX_PASSES passes): a
         minimax step near the optimum has a band row active for most forces near the peak (a
         hundred on a walk).
         `start` is a guess of the active rows (the passes correct a wrong guess). If the refined
         passes do not settle, an unrefined answer that leaves A u = b by at most `equality_slack`
-        (and meets every inequality) is returned rather than None."""
+        and no row of G u <= h by more than `inequality_slack` is returned rather than None (the
+        tolerances the caller checks the answer against: one it would reject is not returned, so
+        the caller's general QP solver still gets its chance)."""
         if self.kkt is None:
             return None
         max_passes = max(30, min(self.G.shape[0] // 4, MAX_PASSES)) if max_passes is None else max_passes
         if not self.working and start:  # a guess of the active rows, e.g. the last iteration's
             self.working = list(start)
-        candidates: list[tuple[float, np.ndarray, list[int]]] = []
+        candidates: list[tuple[float, float, np.ndarray, list[int]]] = []
         if self.working:  # a retry with nearby right-hand sides: warm start, else from scratch
             u = _active_set(self.kkt, self.G, b, h, max_passes, self.working, candidates=candidates)
             if u is not None:
@@ -184,7 +188,7 @@ class LeastNormQP:
         u = _active_set(self.kkt, self.G, b, h, max_passes, [], self.working, candidates)
         if u is not None:
             return u
-        return self._best_unrefined(candidates, equality_slack)
+        return self._best_unrefined(candidates, equality_slack, inequality_slack)
 
     def unmeetable(self, b: np.ndarray) -> float:
         """max |b - A u| for the regularised least-norm u of A u = b: the part of b along dependent
@@ -193,17 +197,19 @@ class LeastNormQP:
             return 0.0
         return float(np.abs(b - self.kkt.consistent(b)).max(initial=0.0))
 
-    def _best_unrefined(self, candidates: list[tuple[float, np.ndarray, list[int]]], equality_slack: float) -> np.ndarray | None:
-        """When the refined passes did not settle: the unrefined answer that met every row with
-        multipliers of the right sign and leaves A u = b least, if by at most `equality_slack`.
+    def _best_unrefined(self, candidates: list[tuple[float, float, np.ndarray, list[int]]], equality_slack: float, inequality_slack: float) -> np.ndarray | None:
+        """When the refined passes did not settle: the unrefined answer with multipliers of the right
+        sign that leaves A u = b least, if by at most `equality_slack`, with no row of G u <= h
+        (working rows included: near-dependent ones are met only to the regularisation's error)
+        missed by more than `inequality_slack`.
         Equality rows so nearly dependent that the regularisation moves their solution (singular
         values near sqrt(delta), as on Tetrabot's continuous walk) make refinement move u by 0.04
         to meet 4e-7 of residual and then cycle; the regularised answer is the sensible step (the
         retraction removes the residual it leaves, and callers check it against their tolerances)."""
-        acceptable = [c for c in candidates if c[0] <= equality_slack]
+        acceptable = [c for c in candidates if c[0] <= equality_slack and c[1] <= inequality_slack]
         if not acceptable:
             return None
-        _, u, working = min(acceptable, key=lambda c: c[0])
+        _, _, u, working = min(acceptable, key=lambda c: c[0])
         self.working = list(working)
         return u
 
@@ -219,7 +225,8 @@ def _active_set(
     """The primal active-set passes from the working set `start`; `final` (if given, else `start`)
     receives the working set of the answer. Passes pick rows from unrefined solves; a candidate
     answer is refined and checked again before it is returned. `candidates` (if given) receives
-    (max |A u - b|, u, working set) of each unrefined answer that the refined check rejected."""
+    (max |A u - b|, max (G u - h), u, working set) of each unrefined answer that the refined check
+    rejected."""
     original_b = b
     # A point's own residual (the right-hand side) can lie along dependent equality rows: on
     # Tetrabot's continuous walk 6.4e-7 of its 6.9e-7 did, the refined passes drifted past an
@@ -258,7 +265,8 @@ def _active_set(
                 u, multipliers = kkt.solve(working, b, h, y0, refine=True)
                 change, row = next_change(u, multipliers)
                 if change != "done" and candidates is not None:
-                    candidates.append((float(np.abs(kkt.A @ unrefined - original_b).max(initial=0.0)), unrefined, list(working)))
+                    equality_miss = float(np.abs(kkt.A @ unrefined - original_b).max(initial=0.0))
+                    candidates.append((equality_miss, float((G @ unrefined - h).max(initial=0.0)), unrefined, list(working)))
         except np.linalg.LinAlgError:  # the working rows depend on each other
             return None
         if change == "done":

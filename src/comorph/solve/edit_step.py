@@ -12,6 +12,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import cached_property
 
 import numpy as np
 import qpsolvers
@@ -140,6 +141,16 @@ class Linearization:
     # Factorised QPs of this point, by request kind: the halved retries of a step reuse them.
     qp_cache: dict = field(default_factory=dict, repr=False, compare=False)
 
+    @cached_property
+    def fixed_columns(self) -> np.ndarray:
+        """Variables whose lower and upper bounds coincide (Tetrabot's plan scale along z): no step
+        moves them. Left to the QP, their two rows pin them only to its tolerance, and Tetrabot's
+        walk drifted 7e-10 off its plan scale's bound in 60 iterations, until every step failed the
+        1e-9 inequality tolerance and the steps shrank to 6 % of the request."""
+        if self.fixed is None or not self.fixed.any():
+            return np.zeros(0, dtype=int)
+        return np.unique(sp.csr_matrix(self.A2)[self.fixed].indices)
+
     def least_norm_qp(self, key, A: sp.csc_matrix, G: sp.csc_matrix, columns: np.ndarray | None = None, extra: int = 0) -> LeastNormQP:
         """The QP over x's `columns` (and `extra` timeless variables after them), factorised once."""
         if key not in self.qp_cache:
@@ -164,7 +175,7 @@ def solve_edit_step(
     n = problem.layout.size
     pinned = np.asarray(request.pinned, dtype=int)
     delta = np.asarray(request.delta, dtype=float)
-    free = np.setdiff1d(np.arange(n), pinned)
+    free = np.setdiff1d(np.arange(n), np.concatenate([pinned, lin.fixed_columns]))
     A1z, A1y = lin.A1[:, free], lin.A1[:, pinned]
     A2z, A2y = lin.A2[:, free], lin.A2[:, pinned]
     margin = inequality_margins(lin.g, A2z, lin.fixed)
@@ -191,7 +202,7 @@ def solve_edit_step(
 
     def solve(t: float) -> np.ndarray | None:
         if solver is QPSolver.ACTIVE_SET:
-            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowed(t))
+            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowed(t), inequality_slack=STEP_INEQUALITY_TOLERANCE)
             if u is not None and satisfies(u, t):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of

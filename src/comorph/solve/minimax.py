@@ -84,6 +84,7 @@ def solve_minimax_step(
     layout = problem.layout
     n = layout.size
     free = layout.motion_index if pin_design else np.setdiff1d(np.arange(n), layout.design_index[list(held)])
+    free = np.setdiff1d(free, lin.fixed_columns)
     # Band rows only for forces near the peak (at the nodes and between them), on their own side
     # (+ or -): a force further below could not reach the band in one step of this size, and the
     # descent check after the retraction would reject the step if one did. Fewer, relevant rows
@@ -120,7 +121,7 @@ def solve_minimax_step(
         (unless not `fallback`)."""
         if solver is QPSolver.ACTIVE_SET:
             least_norm_qp = least_norm()
-            u = least_norm_qp.solve(b, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None, equality_slack=allowed(b))
+            u = least_norm_qp.solve(b, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None, equality_slack=allowed(b), inequality_slack=STEP_INEQUALITY_TOLERANCE)
             if u is not None:
                 if active_rows is not None:
                     active_rows.clear()

@@ -202,7 +202,7 @@ def solve_objective_step(
     bounded measures stay below their bounds (module docstring)."""
     layout = problem.layout
     n = layout.size
-    free = layout.motion_index if pin_design else np.arange(n)
+    free = np.setdiff1d(layout.motion_index if pin_design else np.arange(n), lin.fixed_columns)
     terms = list(dict.fromkeys(objective.terms + list(objective.bounds)))
     models = {term: linear_model(problem, x, term, free, rate) for term in terms}
     extras = {term: len(model.extra_gradient) for term, model in models.items()}
@@ -262,7 +262,7 @@ def solve_objective_step(
             key = ("objective", pin_design, objective.kind.value, tuple(terms), G.shape, G.indices.tobytes(), G.data.tobytes())
             least_norm = lin.least_norm_qp(key, A_eq, G_in, free, total_extras)
             allowed = equality_miss_allowed(lin.r, least_norm.unmeetable(b_eq))
-            u = least_norm.solve(b_eq, bound, start=start_rows or None, equality_slack=allowed)
+            u = least_norm.solve(b_eq, bound, start=start_rows or None, equality_slack=allowed, inequality_slack=STEP_INEQUALITY_TOLERANCE)
         if u is None:
             fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
             options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
