@@ -128,7 +128,7 @@ class ProblemEvaluation:
             return "no inequality"
         g = np.where(np.isfinite(g), g, -np.inf)
         g = np.where(self.inequalities.fixed_rows & (g >= 0.0), np.inf, g)
-        if not np.isfinite(g).any() and np.all(g > 0):
+        if np.all(g == np.inf):
             return "no inequality but bounds that hold a variable fixed"
         row = int(np.argmin(g))
         margin = "undefined (the linkage cannot close)" if not np.isfinite(g[row]) else f"{g[row]:.3g}"

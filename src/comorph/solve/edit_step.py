@@ -190,20 +190,23 @@ def solve_edit_step(
     P = sp.identity(len(free), format="csc") * 2.0
 
     def allowed(t: float) -> float:
+        """How far an answer may miss the linearised equalities at share t (equality_miss_allowed)."""
         if solver is not QPSolver.ACTIVE_SET:
             return equality_miss_allowed(lin.r)
         return equality_miss_allowed(lin.r, lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).unmeetable(b_eq - eq_y * t))
 
-    def satisfies(u: np.ndarray, t: float) -> bool:
+    def satisfies(u: np.ndarray, t: float, allowance: float) -> bool:
         """Whether scaled step u really satisfies the linearised constraints."""
-        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > allowed(t):
+        if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > allowance:
             return False
         return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
 
     def solve(t: float) -> np.ndarray | None:
+        """u = sqrt(S) dz at share t, checked against the linearised constraints (satisfies)."""
+        allowance = allowed(t)
         if solver is QPSolver.ACTIVE_SET:
-            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowed(t), inequality_slack=STEP_INEQUALITY_TOLERANCE)
-            if u is not None and satisfies(u, t):
+            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowance, inequality_slack=STEP_INEQUALITY_TOLERANCE)
+            if u is not None and satisfies(u, t, allowance):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of
         # planar legs on a planned base (examples/quadruped_linear).
@@ -213,7 +216,7 @@ def solve_edit_step(
         solution = solve_qp_quietly(problem_qp, fallback, **options)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             return None
-        return solution.x if satisfies(solution.x, t) else None
+        return solution.x if satisfies(solution.x, t, allowance) else None
 
     def qp(t: float) -> np.ndarray | None:
         u = solve(t)

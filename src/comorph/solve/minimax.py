@@ -116,12 +116,13 @@ def solve_minimax_step(
         """How far an answer may miss A dz = b (equality_miss_allowed)."""
         return equality_miss_allowed(lin.r, least_norm().unmeetable(b) if solver is QPSolver.ACTIVE_SET else 0.0)
 
-    def solve(b: np.ndarray, h: np.ndarray, fallback: bool = True) -> np.ndarray | None:
+    def solve(b: np.ndarray, h: np.ndarray, allowance: float, fallback: bool = True) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does
-        (unless not `fallback`)."""
+        (unless not `fallback`); `allowance`: allowed(b)."""
         if solver is QPSolver.ACTIVE_SET:
             least_norm_qp = least_norm()
-            u = least_norm_qp.solve(b, h, start=[k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None, equality_slack=allowed(b), inequality_slack=STEP_INEQUALITY_TOLERANCE)
+            start = [k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None
+            u = least_norm_qp.solve(b, h, start=start, equality_slack=allowance, inequality_slack=STEP_INEQUALITY_TOLERANCE)
             if u is not None:
                 if active_rows is not None:
                     active_rows.clear()
@@ -146,12 +147,13 @@ def solve_minimax_step(
         # refines a step already found (on Tetrabot's walk, 3616 variables, Clarabel took 69 s
         # per QP and an iteration whose corrections fell back to it ran over nine minutes), so
         # the corrections end there.
-        u = solve(b, np.concatenate([h, hb]), fallback=errors is None)
+        allowance = allowed(b)
+        u = solve(b, np.concatenate([h, hb]), allowance, fallback=errors is None)
         if u is None:
             return None
         dz = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - b).max(initial=0.0) > allowed(b):
+        if np.abs(A1z @ dz - b).max(initial=0.0) > allowance:
             missed.append(theta)
             return None
         if (-A2z @ dz - h).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - hb).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
