@@ -137,6 +137,39 @@ def test_a_parameter_at_its_bound_stops_with_a_reason(manipulator, manipulator_x
     assert "a1_base_x" in result.message
 
 
+def manipulator_with(parameter: str, value_from_upper: float) -> comorph.CoDesignProblem:
+    """The manipulator with `parameter` started `value_from_upper` below its upper bound."""
+    import yaml
+
+    data = yaml.safe_load(MANIPULATOR.read_text())
+    data["parameters"][parameter]["value"] = data["parameters"][parameter]["upper"] - value_from_upper
+    return comorph.problem_from_spec(comorph.parse_spec(data))
+
+
+@pytest.mark.parametrize(("room", "share"), [(0.0, 0.0), (5e-5, 0.0), (4e-4, 0.3)])
+def test_an_edit_the_parameters_own_bound_limits_takes_its_share_without_a_search(monkeypatch, room, share):
+    """A parameter `room` below its upper bound, asked for +1 mm: its own bound (less the 0.1 mm
+    margin a step keeps) caps the share, with no reachability LP or fallback QP (on Tetrabot's
+    continuous walk they took 50 s to find that none of it was possible)."""
+    from comorph.solve import Linearization, solve_edit_step
+    from comorph.solve.edit_step import EditRequest
+
+    problem = manipulator_with("link1_length", room)
+    x0 = problem.initial_guess()
+    monkeypatch.setattr("comorph.solve.edit_step.largest_reachable_fraction", lambda *args: pytest.fail("searched for the reachable share"))
+    monkeypatch.setattr("comorph.solve.edit_step.solve_qp_quietly", lambda *args, **kwargs: pytest.fail("fell back to Clarabel"))
+    lin = Linearization.at(problem, x0)
+    step = solve_edit_step(problem, lin, EditRequest.for_parameter(problem, "link1_length", 0.001))
+    assert step.fraction == pytest.approx(share, abs=1e-9)
+    index = problem.robot.parameter_names.index("link1_length")
+    if share == 0.0:
+        assert step.dx is None and "allow none of it: link1_length at its upper bound" in step.message
+    else:
+        assert step.dx[index] == pytest.approx(0.001 * share, abs=1e-12)
+        assert x0[index] + step.dx[index] == pytest.approx(problem.robot.design_upper[index] - 1e-4, abs=1e-12)
+        assert np.abs(lin.A1 @ step.dx + lin.r).max() < 1e-6 and (-(lin.g + lin.A2 @ step.dx)).max() <= 1e-7
+
+
 def test_clarabel_gives_the_same_step_as_proxqp(manipulator, manipulator_x0):
     from comorph.solve import ForceDriven, Linearization, QPSolver, solve_edit_step
 

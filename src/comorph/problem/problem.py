@@ -132,9 +132,13 @@ class ProblemEvaluation:
             return "no inequality but bounds that hold a variable fixed"
         row = int(np.argmin(g))
         margin = "undefined (the linkage cannot close)" if not np.isfinite(g[row]) else f"{g[row]:.3g}"
+        return f"{self.inequality_row_label(row)} (margin {margin})"
+
+    def inequality_row_label(self, row: int) -> str:
+        """Row `row` of the stacked inequalities, in words ("fb_thigh at its upper bound")."""
         for s in self.inequalities.sets:
             if row < s.rows:
-                return f"{self.inequality_label(s, row)} (margin {margin})"
+                return self.inequality_label(s, row)
             row -= s.rows
         raise AssertionError("row outside the stacked inequality sets")
 

@@ -27,6 +27,7 @@ from comorph.solve.active_set import LeastNormQP
 # Keep linearised inequalities this far inside their bounds (m or rad), so that the
 # retraction's second-order drift does not cross them.
 INEQUALITY_MARGIN = 1e-4
+MINIMUM_EDIT_SHARE = 1e-6  # of the requested change: less than this counts as none of it
 # How far a QP answer may miss the linearised rows. Equalities: the dependent rows of a cyclic plan
 # leave the regularised KKT solve about 1e-7 off, and the retraction after the step removes it.
 STEP_EQUALITY_TOLERANCE = 1e-6
@@ -105,9 +106,14 @@ def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None
     only not to get worse and the other to be repaired contradicts them once the variable has
     drifted: Tetrabot's fixed plan scale at 1 + 1.4e-11 made every step's QP infeasible by 1.4e-11,
     the active set cycled and Clarabel gave up after 26 s.)"""
-    entered = np.diff(sp.csr_matrix(A2z).indptr) > 0
+    entered = rows_entered(A2z)
     pinned = np.zeros_like(entered) if fixed is None else fixed & entered
     return np.where(~entered, np.minimum(margin, g), np.where(pinned, 0.0, margin))
+
+
+def rows_entered(A2z: sp.spmatrix) -> np.ndarray:
+    """Which rows of A2z some (free) variable enters."""
+    return np.diff(sp.csr_matrix(A2z).indptr) > 0
 
 
 def weight_vector(problem: CoDesignProblem, weights: StepWeights) -> np.ndarray:
@@ -222,23 +228,28 @@ def solve_edit_step(
         u = solve(t)
         if u is None:
             return None
-        dz = scale @ u
-        # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A1z @ dz - (b_eq - eq_y * t)).max(initial=0.0) > equality_miss_allowed(lin.r):
-            return None
-        if (-A2z @ dz - (h_in + in_y * t)).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
-            return None
         dx = np.zeros(n)
-        dx[free] = dz
+        dx[free] = scale @ u  # solve() checked it against the linearised constraints (satisfies)
         dx[pinned] = delta * t
         return dx
 
-    dx = qp(1.0)
+    # Rows only the pinned variables enter (their own bounds, say) cap the share before any QP:
+    # -in_y t <= h_in. Without this a parameter on its bound cost a reachability LP and five
+    # failing QPs to learn that none of the change is possible (50 s on Tetrabot's continuous walk).
+    own = ~rows_entered(A2z) & (in_y < 0.0)
+    cap = 1.0
+    if own.any():
+        shares = np.maximum(h_in[own], 0.0) / -in_y[own]
+        cap = min(1.0, float(shares.min()))
+        if cap < MINIMUM_EDIT_SHARE:
+            blocking = problem.inequality_row_label(int(np.flatnonzero(own)[np.argmin(shares)]))
+            return EditStep(None, 0.0, False, f"the robot's limits allow none of it: {blocking} (a step stays {INEQUALITY_MARGIN:g} m or rad inside every limit)")
+    dx = qp(cap)
     if dx is not None:
-        return EditStep(dx, 1.0, True, "full step")
+        return EditStep(dx, cap, True, "full step") if cap == 1.0 else EditStep(dx, cap, True, f"only {cap:.1%} of the requested change is reachable within its own bounds; took that")
     fraction = largest_reachable_fraction(A1z, eq_y, b_eq, A2z, in_y, h_in)
     if fraction is None:  # the LP gave no answer: try shorter steps instead
-        for fraction in (0.5, 0.25, 0.125, 0.0625):
+        for fraction in (0.5 * cap, 0.25 * cap, 0.125 * cap, 0.0625 * cap):
             dx = qp(fraction)
             if dx is not None:
                 return EditStep(dx, fraction, True, f"only {fraction:.1%} of the requested change is reachable within the robot's limits; took that")
