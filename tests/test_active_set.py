@@ -95,3 +95,47 @@ def test_the_part_of_b_along_dependent_rows_is_what_no_step_meets():
     off = b.copy()
     off[-1] += 1e-6
     assert qp.unmeetable(off) == pytest.approx(0.5e-6, rel=1e-3)
+
+
+def knot_rows_problem(seed: int):
+    """A motion-like QP: 10 knots of two frames, 4 nodes of 5 forces, 2 design columns; 30 rows
+    that read only the knots and the design (more than the 12 columns they read: dependent, as a
+    stance interval's rows at many collocation points), 8 that read a node's forces too."""
+    from comorph.problem.banded_kkt import VariableStages
+
+    rng = np.random.default_rng(seed)
+    knots, forces, design = 10, 20, 2
+    n = knots + forces + design
+    node = np.concatenate([np.full(knots, -1), np.repeat(np.arange(4), 5), np.full(design, -1)])
+    frame = np.concatenate([np.repeat([0.0, 1.0], 5), np.ones(forces), np.full(design, np.inf)])
+    basis = rng.normal(size=(12, knots + design))
+    knot_rows = np.zeros((30, n))
+    knot_rows[:, np.r_[:knots, n - design : n]] = rng.normal(size=(30, 12)) @ basis / 3.0
+    node_rows = np.zeros((8, n))
+    for i in range(8):
+        node_rows[i, knots + 5 * (i % 4) : knots + 5 * (i % 4) + 5] = rng.normal(size=5)
+        node_rows[i, :knots] = rng.normal(size=knots)
+    A = sp.csc_matrix(np.vstack([knot_rows, node_rows]))
+    x_feasible = rng.normal(size=n)
+    b = A @ x_feasible
+    G = sp.random(40, n, density=0.3, random_state=seed + 100, format="csr")
+    h = G @ x_feasible + rng.uniform(0.0, 0.5, size=40)
+    return A, b, G, h, VariableStages(node, frame)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rows_that_read_only_knots_give_the_same_step_compressed(seed):
+    """With `stages`, the KKT system holds an orthonormal basis of each group of knot-only rows
+    (compress_knot_rows: 30 rows become 12): the QP's answer, its working set and the part of b
+    no step meets are those of the uncompressed system, measured on the original rows."""
+    A, b, G, h, stages = knot_rows_problem(seed)
+    plain, compressed = LeastNormQP(A, G), LeastNormQP(A, G, stages)
+    assert compressed.kkt.A.shape[0] == 12 + 8 < A.shape[0]
+    u, v = plain.solve(b, h), compressed.solve(b, h)
+    assert u is not None and v is not None
+    assert np.allclose(u, v, atol=1e-9) and sorted(plain.working) == sorted(compressed.working)
+    assert np.abs(A @ v - b).max() < 1e-9 and (G @ v - h).max() < 1e-9
+    off = b.copy()
+    off[:3] += 1e-6  # three knot rows off the others: only part of it can be met
+    assert compressed.unmeetable(off) == pytest.approx(plain.unmeetable(off), rel=1e-6) and compressed.unmeetable(off) > 1e-7
+    assert np.allclose(plain.solve(off, h), compressed.solve(off, h), atol=1e-9)

@@ -89,8 +89,9 @@ def test_the_fill_per_row_grows_far_slower_than_superlus_own_order(walks):
         ours[points] = (lu.lu.L.nnz + lu.lu.U.nnz) / K.shape[0]
         default = spla.splu(K)
         superlu[points] = (default.L.nnz + default.U.nnz) / K.shape[0]
-    # What still grows is each interval's stance rows, which all read the same knots: a dense
-    # block of their count (README "Speed"); SuperLU's order also fills every node's rows.
+    # What still grows here is each interval's stance rows, which all read the same knots: a dense
+    # block of their count, which compress_knot_rows removes (the test below); SuperLU's order
+    # also fills every node's rows.
     assert ours[9] < 0.6 * superlu[9] and ours[9] / ours[3] < superlu[9] / superlu[3], (ours, superlu)
 
 
@@ -100,3 +101,28 @@ def test_an_inaccurate_order_falls_back_to_pivoting():
     lu = factorize_kkt(K, np.arange(3), spla.splu)
     assert not isinstance(lu, OrderedLU)
     assert np.allclose(K @ lu.solve(np.array([1.0, 2.0, 3.0])), [1.0, 2.0, 3.0])
+
+
+def test_knot_rows_compressed_give_the_same_steps_and_a_fill_that_stops_growing(walks):
+    """compress_knot_rows: at 18 points per interval a stance interval's rows outnumber the knots
+    they read; replaced by an orthonormal basis of each group, the retraction's steps are the same
+    (least_norm_solver against SuperLU on the whole system) and the fill per node no longer grows
+    with the points (it did by 1.6x from 3 to 24 points: README "Speed")."""
+    from comorph.problem.banded_kkt import compress_knot_rows
+    from comorph.solve.retraction import least_norm_solver
+
+    fill = {}
+    for points, problem in ((3, walks[3]), (18, servo_walk(18))):
+        K, A, w = retraction_kkt(problem)
+        stages = variable_stages(problem)[problem.layout.motion_index]
+        compressed, basis = compress_knot_rows(A, stages)
+        assert np.abs(basis @ A - compressed).max() < 1e-12 and abs(compressed.T @ compressed - A.T @ A).max() < 1e-9 * abs(A.T @ A).max()
+        d = -K[-1, -1]
+        lu = OrderedLU(sp.bmat([[sp.diags(w), compressed.T], [compressed, -d * sp.identity(compressed.shape[0])]], format="csc"), kkt_order(compressed, stages, w))
+        fill[points] = (lu.lu.L.nnz + lu.lu.U.nnz) / problem.layout.nodes
+        r = A @ np.random.default_rng(2).standard_normal(A.shape[1])  # a consistent right-hand side
+        whole = spla.splu(K).solve(np.concatenate([np.zeros(A.shape[1]), -r]))[: A.shape[1]]
+        assert np.abs(least_norm_solver(A, w, stages)(r) - whole).max() <= 1e-8 * np.abs(whole).max()
+        if points == 18:
+            assert compressed.shape[0] < 0.95 * A.shape[0]
+    assert fill[18] < 1.1 * fill[3], fill

@@ -26,8 +26,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 # A row belongs to its node only if the node's own columns carry at least this share of the
-# row's weighted norm (so its pivot is well away from -d); otherwise it waits for the frames.
-LOCAL_SHARE = 1e-3
+# row's weighted norm (so its pivot is well away from -d, which is 1e-10 to 1e-12 of the largest
+# row's); otherwise it waits for the frames. (At 1e-3, a servo quadruped's base rows whose contact
+# forces carry 1e-6 to 1e-3 of their norm waited: every interval's frame block had 130 more rows
+# per collocation point, and the factorisation at 24 points took 1.8x as long.)
+LOCAL_SHARE = 1e-6
 # The probe solve's backward error above which the ordered factorisation is not trusted (SuperLU
 # with pivoting reaches 1e-15 to 1e-13 on the legged KKT systems; a random probe also excites
 # the nearly dependent rows, whose solutions are huge, so the residual alone says little).
@@ -87,14 +90,12 @@ def kkt_order(A: sp.spmatrix, stages: VariableStages, weights: np.ndarray | None
     local = stages.node[columns] >= 0
     total = np.bincount(row_of, size, minlength=m)
     local_size = np.bincount(row_of[local], size[local], minlength=m)
-    lowest = np.full(m, np.iinfo(int).max)
-    highest = np.full(m, -1)
-    np.minimum.at(lowest, row_of[local], stages.node[columns[local]])
-    np.maximum.at(highest, row_of[local], stages.node[columns[local]])
+    node = stages.node[columns]
+    lowest = row_reduce(np.minimum, np.where(local, node, np.inf), A.indptr, np.inf)
+    highest = row_reduce(np.maximum, np.where(local, node, -1), A.indptr, -1)
     own_node = (lowest == highest) & (local_size > LOCAL_SHARE * total)
     timed = np.isfinite(stages.frame[columns])
-    settled = np.full(m, -np.inf)
-    np.maximum.at(settled, row_of[timed], stages.frame[columns[timed]])
+    settled = row_reduce(np.maximum, np.where(timed, stages.frame[columns], -np.inf), A.indptr, -np.inf)
     # Sort keys (phase, place, variables before rows). Phases: 0 the nodes, 1 the frames, 2 the
     # timeless variables (a dense border: every row eliminated before them fills only its
     # entries in them), 3 the rows that read nothing but timeless variables.
@@ -106,6 +107,54 @@ def kkt_order(A: sp.spmatrix, stages: VariableStages, weights: np.ndarray | None
     place = np.concatenate([column_place, row_place]).astype(float)
     is_row = np.concatenate([np.zeros(n), np.ones(m)])
     return np.lexsort((np.arange(n + m), is_row, place, phase))
+
+
+def row_reduce(ufunc: np.ufunc, values: np.ndarray, indptr: np.ndarray, empty: float) -> np.ndarray:
+    """ufunc over each CSR row's `values` (`empty` for a row without entries); reduceat, since
+    ufunc.at is 20x slower."""
+    result = np.full(indptr.size - 1, empty, dtype=float)
+    filled = np.diff(indptr) > 0
+    if filled.any():
+        result[filled] = ufunc.reduceat(values.astype(float), indptr[:-1][filled])
+    return result
+
+
+def compress_knot_rows(A: sp.spmatrix, stages: VariableStages) -> tuple[sp.csc_matrix, sp.csr_matrix]:
+    """(Q'A, Q'): each group of rows of A reading only the knots of the same frames (and perhaps
+    timeless columns, the design), when it has more rows than columns, replaced by an orthonormal basis of the group, so Q'A has as many of
+    those rows as they read knots, whatever the collocation points. A stance interval's rows all
+    read the same two frames' knots, 60 for a quadruped, and their count grows with the points
+    (405 at 24 points per interval): after the knots are eliminated they form a dense block of
+    that count. Each group F = Q R (reduced QR) becomes R with right-hand side Q' r, which leaves
+    A'A and A'r, and so every regularised least-norm step (the retraction's, the start's curve
+    fit), exactly as they are: |F dx + r|^2 = |R dx + Q'r|^2 + |r - QQ'r|^2."""
+    A = sp.csr_matrix(A)
+    m = A.shape[0]
+    row_of = np.repeat(np.arange(m), np.diff(A.indptr))
+    frame = stages.frame[A.indices]
+    timed = np.isfinite(frame)
+    first = row_reduce(np.minimum, np.where(timed, frame, np.inf), A.indptr, np.inf)
+    last = row_reduce(np.maximum, np.where(timed, frame, -np.inf), A.indptr, -np.inf)
+    # Rows reading no node's forces and some knots (and perhaps the design: it is eliminated last).
+    without_nodes = np.bincount(row_of, stages.node[A.indices] >= 0, minlength=m) == 0
+    candidates = np.flatnonzero(without_nodes & np.isfinite(first))
+    _, group_of = np.unique(np.stack([first[candidates], last[candidates]], axis=1), axis=0, return_inverse=True)
+    blocks, bases, grouped = [], [], np.zeros(m, dtype=bool)
+    for group in range(group_of.max(initial=-1) + 1):
+        rows = candidates[group_of.ravel() == group]
+        block = A[rows]
+        columns = np.unique(block.indices)
+        if rows.size <= columns.size:
+            continue
+        q, r = np.linalg.qr(block[:, columns].toarray())  # q: rows x knots, orthonormal columns
+        blocks.append(sp.csr_matrix((r.ravel(), np.tile(columns, r.shape[0]), np.arange(r.shape[0] + 1) * columns.size), shape=(r.shape[0], A.shape[1])))
+        bases.append(sp.csr_matrix((q.T.ravel(), np.tile(rows, q.shape[1]), np.arange(q.shape[1] + 1) * rows.size), shape=(q.shape[1], m)))
+        grouped[rows] = True
+    if not blocks:
+        return sp.csc_matrix(A), sp.identity(m, format="csr")
+    rest = np.flatnonzero(~grouped)
+    keep = sp.csr_matrix((np.ones(rest.size), (np.arange(rest.size), rest)), shape=(rest.size, m))
+    return sp.vstack([*blocks, A[rest]], format="csc"), sp.vstack([*bases, keep], format="csr")
 
 
 class OrderedLU:

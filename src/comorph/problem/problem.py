@@ -16,7 +16,7 @@ from comorph.model.robot import Robot
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
 from comorph.plan.trajectory import MAX_POINTS_PER_INTERVAL, QuinticTrajectory, bernstein_weights
-from comorph.problem.banded_kkt import factorize_kkt, kkt_order, variable_stages
+from comorph.problem.banded_kkt import compress_knot_rows, factorize_kkt, kkt_order, variable_stages
 from comorph.problem.between_forces import ForcesBetweenPoints
 from comorph.problem.contact_sets import StanceBetweenPoints, StanceContact, SwingClearance, foot_approach, has_contact_changes
 from comorph.problem.forces import solve_forces
@@ -435,6 +435,7 @@ class CoDesignProblem(ProblemEvaluation):
                 break
             jacobian = (sp.vstack([s.jacobian(x, self.layout.size) for s in sets]).tocsc()[:, columns] @ scale).tocsc()
             size = float(np.asarray(jacobian.power(2).sum(axis=1)).max(initial=1.0))  # the normal matrix's largest diagonal entry
+            jacobian, basis = compress_knot_rows(jacobian, stages)  # the same steps, fewer rows
             order = kkt_order(jacobian, stages)
             n, m = jacobian.shape[1], jacobian.shape[0]
             while damping < 1.0:
@@ -442,7 +443,7 @@ class CoDesignProblem(ProblemEvaluation):
                 # time order (the normal matrix is dense over each interval's rows).
                 kkt = sp.bmat([[sp.identity(n), jacobian.T], [jacobian, -damping * size * sp.identity(m)]], format="csc")
                 lu = factorize_kkt(kkt, order, spla.splu)
-                step = scale @ lu.solve(np.concatenate([np.zeros(n), residual]))[:n]
+                step = scale @ lu.solve(np.concatenate([np.zeros(n), basis @ residual]))[:n]
                 trial = x.copy()
                 trial[columns] -= step
                 trial_residual = residual_of(trial)

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from comorph.problem.banded_kkt import VariableStages, factorize_kkt, kkt_order
+from comorph.problem.banded_kkt import VariableStages, compress_knot_rows, factorize_kkt, kkt_order
 
 REGULARIZATION = 1e-10
 REFINEMENT_STEPS = 5
@@ -47,6 +47,12 @@ class _BorderedKKT:
     """Solves [[K, B], [B', -delta I]] [y; mu] = [r; s] with K factorised once, B = [G_W'; 0]."""
 
     def __init__(self, A: sp.csc_matrix, G: sp.csr_matrix, stages: VariableStages | None = None):
+        # The system holds Q'A (compress_knot_rows: fewer rows, the same steps and inequality
+        # multipliers); `original` is A, against which callers measure a step.
+        self.original = A
+        self.basis = None
+        if stages is not None:
+            A, self.basis = compress_knot_rows(A, stages)
         n, m = A.shape[1], A.shape[0]
         self.n, self.A, self.G = n, A, G
         identity = sp.identity(n, format="csc")
@@ -135,13 +141,18 @@ class _BorderedKKT:
             y, mu = y + dy, mu + dmu
         return y[: self.n], mu
 
+    def compressed(self, b: np.ndarray) -> np.ndarray:
+        """The right-hand side of the system's rows (Q'b) for that of A's rows."""
+        return b if self.basis is None else self.basis @ b
+
     def initial(self, b: np.ndarray) -> np.ndarray:
+        """K^-1 [0; b], b of the system's rows."""
         return self.lu.solve(np.concatenate([np.zeros(self.n), b]))
 
     def consistent(self, b: np.ndarray) -> np.ndarray:
-        """The part of b that steps can meet, A u for the regularised least-norm u of A u = b:
-        b less its component along dependent rows whose right-hand sides disagree, which no u
-        satisfies and which refinement would chase with ever larger multipliers."""
+        """The part of b (of the system's rows) that steps can meet, A u for the regularised
+        least-norm u of A u = b: b less its component along dependent rows whose right-hand sides
+        disagree, which no u satisfies and which refinement would chase with ever larger multipliers."""
         return self.A @ self.initial(b)[: self.n]
 
 
@@ -195,7 +206,7 @@ class LeastNormQP:
         (or all but dependent) rows, which no step meets and the passes solve without."""
         if self.kkt is None:
             return 0.0
-        return float(np.abs(b - self.kkt.consistent(b)).max(initial=0.0))
+        return float(np.abs(b - self.kkt.original @ self.kkt.initial(self.kkt.compressed(b))[: self.kkt.n]).max(initial=0.0))
 
     def _best_unrefined(self, candidates: list[tuple[float, float, np.ndarray, list[int]]], equality_slack: float, inequality_slack: float) -> np.ndarray | None:
         """When the refined passes did not settle: the unrefined answer with multipliers of the right
@@ -231,7 +242,7 @@ def _active_set(
     # A point's own residual (the right-hand side) can lie along dependent equality rows: on
     # Tetrabot's continuous walk 6.4e-7 of its 6.9e-7 did, the refined passes drifted past an
     # inequality, cycled, and Clarabel took 69 s. The passes solve for the part steps can meet.
-    b = kkt.consistent(b)
+    b = kkt.consistent(kkt.compressed(b))
     y0 = kkt.initial(b)
     working = list(start)
     final = start if final is None else final
@@ -265,7 +276,7 @@ def _active_set(
                 u, multipliers = kkt.solve(working, b, h, y0, refine=True)
                 change, row = next_change(u, multipliers)
                 if change != "done" and candidates is not None:
-                    equality_miss = float(np.abs(kkt.A @ unrefined - original_b).max(initial=0.0))
+                    equality_miss = float(np.abs(kkt.original @ unrefined - original_b).max(initial=0.0))
                     candidates.append((equality_miss, float((G @ unrefined - h).max(initial=0.0)), unrefined, list(working)))
         except np.linalg.LinAlgError:  # the working rows depend on each other
             return None

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from comorph.problem.banded_kkt import VariableStages, factorize_kkt, kkt_order, variable_stages
+from comorph.problem.banded_kkt import VariableStages, compress_knot_rows, factorize_kkt, kkt_order, variable_stages
 from comorph.problem.problem import CoDesignProblem
 from comorph.solve.edit_step import StepWeights, weight_vector
 
@@ -103,9 +103,10 @@ def least_norm_solver(A: sp.csc_matrix, weights: np.ndarray, stages: VariableSta
     [W A'; A -d I] [dx; l] = [0; -r] factorised once (sparser than the normal matrix A W^-1 A'),
     in the time order of `stages` when given (banded_kkt: linear in the nodes).
     The tiny d: a cyclic plan repeats rows (its last frame's targets), which a consistent r keeps harmless."""
-    n, m = A.shape[1], A.shape[0]
+    n = A.shape[1]
     damping = 1e-12 * float((A.power(2) @ (1.0 / weights)).max(initial=1.0))  # relative to the normal matrix's diagonal
-    kkt = sp.bmat([[sp.diags(weights), A.T], [A, -damping * sp.eye(m)]], format="csc")
+    A, basis = (A, sp.identity(A.shape[0], format="csr")) if stages is None else compress_knot_rows(A, stages)  # the same steps, fewer rows
+    kkt = sp.bmat([[sp.diags(weights), A.T], [A, -damping * sp.eye(A.shape[0])]], format="csc")
     order = None if stages is None else kkt_order(A, stages, weights)
     lu = factorize_kkt(kkt, order, spla.splu)
-    return lambda r: lu.solve(np.concatenate([np.zeros(n), -r]))[:n]
+    return lambda r: lu.solve(np.concatenate([np.zeros(n), -(basis @ r)]))[:n]
