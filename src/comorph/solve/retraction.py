@@ -57,7 +57,12 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
     residuals at once (joint positions, knot velocities and accelerations, forces). Where the
     motion between frames is coupled to the dynamics (stance feet held at collocation points), the
     paper's two passes, kinematics then forces, cannot rebalance a node: the forces alone may not
-    be able to; moving the curve and the forces together can."""
+    be able to; moving the curve and the forces together can.
+    An inequality that held at x and that the projection breaks is held where x had it, and the
+    projection repeated from there (up to HOLD_ROUNDS times): the step put it on its margin, and the
+    projection, which sees only the equalities, moved the knots past it (Tetrabot's continuous
+    walk: a knee's curve hull 1e-3 rad past its limit, so from iteration 20 every step was halved
+    to an eighth and an iteration took a minute)."""
     layout = problem.layout
     free = layout.motion_index if not hasattr(layout, "layouts") else np.arange(layout.n_design, layout.size)
     for task in problem.task_problems.values():  # a plan scale held by equal bounds stays put
@@ -71,11 +76,42 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
             w[task.layout.v_index.ravel()] = weights.joint_position
             w[task.layout.a_index.ravel()] = weights.joint_position
     stages = variable_stages(problem)[free]
+    start = problem.inequalities.calc(x)
+    held, targets = np.zeros(0, dtype=int), np.zeros(0)
+    projected = _projected(problem, x, free, w[free], stages, held, targets)
+    for _ in range(HOLD_ROUNDS):
+        with np.errstate(invalid="ignore"):
+            broken = np.flatnonzero((problem.inequalities.calc(projected) < 0.0) & (start >= 0.0))
+        broken = np.setdiff1d(broken, held)
+        if not broken.size:
+            break
+        held = np.concatenate([held, broken])
+        targets = start[held]
+        projected = _projected(problem, projected, free, w[free], stages, held, targets)
+    return projected
+
+
+HOLD_ROUNDS = 3
+
+
+def _projected(problem: CoDesignProblem, x: np.ndarray, free: np.ndarray, weights: np.ndarray, stages: VariableStages, held: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """x moved onto the equalities and onto g[held] = targets (inequality rows held), by chord steps."""
+
+    def residual(point: np.ndarray) -> np.ndarray:
+        r = problem.equalities.calc(point)
+        return np.concatenate([r, problem.inequalities.calc(point)[held] - targets]) if held.size else r
+
+    def jacobian(point: np.ndarray) -> sp.csc_matrix:
+        J = problem.equalities.calc_diff(point)[1]
+        if held.size:
+            J = sp.vstack([J, problem.inequalities.calc_diff(point)[1][held]])
+        return sp.csc_matrix(J)[:, free].tocsc()
+
     x = x.copy()
     solve = None
     previous = fresh = np.inf  # E before the last step, and before the last step on a new Jacobian
     for _ in range(PROJECTION_ITERATIONS):
-        r = problem.equalities.calc(x)
+        r = residual(x)
         size = float(r @ r)
         if size <= PROJECTION_TOLERANCE:
             break
@@ -83,7 +119,7 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
         if solve is None or size > CHORD_RATIO * previous:
             if size <= STALL_ERROR and size > STALL_RATIO * fresh:
                 break  # a Newton step on a new Jacobian barely helped: nearly dependent rows, not curvature
-            solve = least_norm_solver(problem.equalities.calc_diff(x)[1][:, free].tocsc(), w[free], stages)
+            solve = least_norm_solver(jacobian(x), weights, stages)
             fresh = size
         previous = size
         x[free] += solve(r)
