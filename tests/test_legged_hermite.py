@@ -20,12 +20,11 @@ from comorph.plan.from_spec import plan_from_spec
 from comorph.plan.gaits import gait_plan
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.problem.banded_kkt import variable_stages
 from comorph.problem.contact_sets import APPROACH_SPEED_TOLERANCE, STANCE_TOLERANCE
-from comorph.solve.edit_step import Linearization, StepWeights, inequality_margins, weight_vector
+from comorph.solve.edit_step import Linearization, inequality_margins
 from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
-from comorph.solve.retraction import _projected, project_motion, retract
+from comorph.solve.retraction import project_motion, retract
 
 SERVO = yaml.safe_load(bundled_spec("quadruped_servo", "paper.yaml").read_text())
 LINEAR_SLOW = bundled_spec("quadruped_linear", "slow.yaml")
@@ -339,7 +338,7 @@ def test_a_step_whose_refined_passes_do_not_settle_is_the_regularised_answer(mon
     assert (-(lin.g + lin.A2 @ step.dx)).max() <= 1e-7
 
 
-def test_an_inequality_the_projection_would_break_is_held_where_the_step_put_it():
+def test_an_inequality_the_projection_would_break_is_held_where_the_step_put_it(monkeypatch):
     """Iteration 20 of the continuous walk: the 1 % step puts the back knee's curve hull on its
     0.1 mrad margin (the hull is linear in the knots, so x + dx has it exactly), and projecting onto
     the equalities alone moved the knots 1.0 mrad past the limit, so every step of the run from
@@ -352,11 +351,9 @@ def test_an_inequality_the_projection_would_break_is_held_where_the_step_put_it(
     step = solve_minimax_step(problem, lin, x, 0.01, active_rows=set())
     assert step.dx is not None and step.fraction == 1.0, step.message
     start = problem.inequalities.calc(x + step.dx)
-    free = problem.layout.motion_index
-    weights = weight_vector(problem, StepWeights())
-    weights[problem.layout.v_index.ravel()] = weights[problem.layout.a_index.ravel()] = StepWeights().joint_position
-    unheld = _projected(problem, x + step.dx, free, weights[free], variable_stages(problem)[free], np.zeros(0, dtype=int), np.zeros(0))
-    alone = problem.inequalities.calc(unheld)
+    with monkeypatch.context() as holding_none:
+        holding_none.setattr("comorph.solve.retraction.HOLD_ROUNDS", 0)
+        alone = problem.inequalities.calc(project_motion(problem, x + step.dx))
     worst = int(np.argmin(np.where(start >= 0.0, alone, np.inf)))  # what the projection did alone
     assert alone[worst] < -5e-4 and "back_knee position" in problem.inequality_row_label(worst), problem.inequality_row_label(worst)
     retracted = project_motion(problem, x + step.dx)

@@ -87,15 +87,14 @@ def kkt_order(A: sp.spmatrix, stages: VariableStages, weights: np.ndarray | None
     row_of = np.repeat(np.arange(m), np.diff(A.indptr))
     columns = A.indices
     size = A.data**2 / weights[columns]
-    local = stages.node[columns] >= 0
+    node, frame = stages.node[columns], stages.frame[columns]
+    local = node >= 0
     total = np.bincount(row_of, size, minlength=m)
     local_size = np.bincount(row_of[local], size[local], minlength=m)
-    node = stages.node[columns]
     lowest = row_reduce(np.minimum, np.where(local, node, np.inf), A.indptr, np.inf)
     highest = row_reduce(np.maximum, np.where(local, node, -1), A.indptr, -1)
     own_node = (lowest == highest) & (local_size > LOCAL_SHARE * total)
-    timed = np.isfinite(stages.frame[columns])
-    settled = row_reduce(np.maximum, np.where(timed, stages.frame[columns], -np.inf), A.indptr, -np.inf)
+    settled = row_reduce(np.maximum, np.where(np.isfinite(frame), frame, -np.inf), A.indptr, -np.inf)
     # Sort keys (phase, place, variables before rows). Phases: 0 the nodes, 1 the frames, 2 the
     # timeless variables (a dense border: every row eliminated before them fills only its
     # entries in them), 3 the rows that read nothing but timeless variables.
@@ -121,8 +120,9 @@ def row_reduce(ufunc: np.ufunc, values: np.ndarray, indptr: np.ndarray, empty: f
 
 def compress_knot_rows(A: sp.spmatrix, stages: VariableStages) -> tuple[sp.csc_matrix, sp.csr_matrix]:
     """(Q'A, Q'): each group of rows of A reading only the knots of the same frames (and perhaps
-    timeless columns, the design), when it has more rows than columns, replaced by an orthonormal basis of the group, so Q'A has as many of
-    those rows as they read knots, whatever the collocation points. A stance interval's rows all
+    timeless columns, the design), when it has more rows than columns, replaced by an orthonormal
+    basis of the group, so Q'A has as many of those rows as they read columns, whatever the
+    collocation points. A stance interval's rows all
     read the same two frames' knots, 60 for a quadruped, and their count grows with the points
     (405 at 24 points per interval): after the knots are eliminated they form a dense block of
     that count. Each group F = Q R (reduced QR) becomes R with right-hand side Q' r, which leaves

@@ -149,6 +149,10 @@ class _BorderedKKT:
         """K^-1 [0; b], b of the system's rows."""
         return self.lu.solve(np.concatenate([np.zeros(self.n), b]))
 
+    def met(self, b: np.ndarray) -> np.ndarray:
+        """A u for the regularised least-norm u of A u = b, both in A's own rows (not Q'A's)."""
+        return self.original @ self.initial(self.compressed(b))[: self.n]
+
     def consistent(self, b: np.ndarray) -> np.ndarray:
         """The part of b (of the system's rows) that steps can meet, A u for the regularised
         least-norm u of A u = b: b less its component along dependent rows whose right-hand sides
@@ -206,7 +210,7 @@ class LeastNormQP:
         (or all but dependent) rows, which no step meets and the passes solve without."""
         if self.kkt is None:
             return 0.0
-        return float(np.abs(b - self.kkt.original @ self.kkt.initial(self.kkt.compressed(b))[: self.kkt.n]).max(initial=0.0))
+        return float(np.abs(b - self.kkt.met(b)).max(initial=0.0))
 
     def _best_unrefined(self, candidates: list[tuple[float, float, np.ndarray, list[int]]], equality_slack: float, inequality_slack: float) -> np.ndarray | None:
         """When the refined passes did not settle: the unrefined answer with multipliers of the right

@@ -75,10 +75,10 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
         if task.layout.derivative_knots:  # forces take up what they can, and speed limits stay clear
             w[task.layout.v_index.ravel()] = weights.joint_position
             w[task.layout.a_index.ravel()] = weights.joint_position
-    stages = variable_stages(problem)[free]
+    stages, weights_free = variable_stages(problem)[free], w[free]
     start = problem.inequalities.calc(x)
     held, targets = np.zeros(0, dtype=int), np.zeros(0)
-    projected = _projected(problem, x, free, w[free], stages, held, targets)
+    projected = _projected(problem, x, free, weights_free, stages, held, targets)
     for _ in range(HOLD_ROUNDS):
         with np.errstate(invalid="ignore"):
             broken = np.flatnonzero((problem.inequalities.calc(projected) < 0.0) & (start >= 0.0))
@@ -87,7 +87,7 @@ def project_motion(problem: CoDesignProblem, x: np.ndarray, weights: StepWeights
             break
         held = np.concatenate([held, broken])
         targets = start[held]
-        projected = _projected(problem, projected, free, w[free], stages, held, targets)
+        projected = _projected(problem, projected, free, weights_free, stages, held, targets)
     return projected
 
 
