@@ -20,7 +20,7 @@ from comorph.plan.from_spec import plan_from_spec
 from comorph.plan.gaits import gait_plan
 from comorph.plan.inverse_kinematics import inverse_kinematics
 from comorph.plan.motion_plan import MotionPlan
-from comorph.problem.contact_sets import APPROACH_SPEED_TOLERANCE, STANCE_TOLERANCE
+from comorph.problem.contact_sets import APPROACH_SPEED_TOLERANCE, STANCE_TOLERANCE, approach_funnel
 from comorph.solve.edit_step import Linearization, inequality_margins
 from comorph.solve.minimax import solve_minimax_step
 from comorph.solve.restoration import is_valid_start, restore_by_qp_steps
@@ -155,7 +155,9 @@ def test_a_minimax_step_holds_rows_that_start_inside_their_margin_with_12_colloc
 def test_the_active_set_settles_where_unrefined_passes_cycle(monkeypatch):
     """At 12 points per interval the servo walk's second minimax step has a band row nearly
     dependent on the working ones: from unrefined solves its multiplier came out negative and it
-    went in and out 300 times (5 s) before the fallback. Refined passes settle it."""
+    went in and out 300 times (5 s) before the fallback. Refined passes settle it. (The walk as it
+    was recorded, without the approach funnel: with it, one of the three steps has swing rows 25 ms
+    apart that cycle even refined, and falls back.)"""
     import comorph.solve.minimax as minimax
 
     def no_fallback(*args, **kwargs):
@@ -163,6 +165,7 @@ def test_the_active_set_settles_where_unrefined_passes_cycle(monkeypatch):
 
     monkeypatch.setattr(minimax, "solve_qp_quietly", no_fallback)
     spec = comorph.with_transcription(continuous_walk(SERVO, 4.0, 0.01), collocation=12)
+    spec.task.swing_approach_jerk = 0.0
     problem = comorph.problem_from_spec(spec)
     result = comorph.optimize(problem, problem.initial_guess(), comorph.OptimizeOptions(iterations=3))
     assert len(result.history) == 3
@@ -217,6 +220,42 @@ def test_the_stance_check_rows_are_the_feet_on_the_curve_between_the_collocation
                 expected.append(np.column_stack([STANCE_TOLERANCE + offset, STANCE_TOLERANCE - offset]).ravel())
     assert np.allclose(rows.calc(x), np.concatenate(expected), atol=1e-10)
     assert rows.calc(x).min() < 0.0 < rows.calc(problem.initial_guess()).min()  # the bent curve is caught, the start is not
+
+
+def test_the_approach_funnel_grows_with_the_time_to_the_nearest_stance_node_wraps_around_and_is_capped():
+    times = np.linspace(0.0, 1.0, 11)
+    stance = np.zeros((11, 3), dtype=bool)
+    stance[:3, 0] = True  # stands until 0.2 s
+    stance[[0, 10], 1] = True  # stands only at the ends (the same instant of a cyclic plan)
+    funnel = approach_funnel(stance, times, cyclic=False, jerk=0.6, cap=np.array([1.0, 0.01, 1.0]))
+    assert funnel[:, 0] == pytest.approx(0.1 * np.maximum(times - 0.2, 0.0) ** 3)
+    assert funnel[:, 1] == pytest.approx(np.minimum(0.1 * np.minimum(times, 1.0 - times) ** 3, 0.01))
+    assert funnel[:, 1].max() == 0.01 and not funnel[:, 2].any()  # capped; a foot that never stands has none
+    wrapped = approach_funnel(stance, times, cyclic=True, jerk=0.6, cap=np.array([1.0, 1.0, 1.0]))
+    assert wrapped[:, 0] == pytest.approx(0.1 * np.minimum(np.maximum(times - 0.2, 0.0), 1.0 - times) ** 3)
+
+
+def test_a_swing_foot_must_be_higher_the_further_it_is_from_its_lift_off_and_touch_down():
+    """The servo walk (5 points per interval, 56 ms apart): every swing row's floor is the ground
+    plus j t^3 / 6, t the time to the foot's nearest stance node, so the node before a touch-down
+    asks for 0.29 mm at 10 m/s^3 (the initial motion has 0.71 mm there), and three times that
+    funnel catches the initial swings 0.1-0.2 s from their lift-offs and touch-downs."""
+    def problem_at(jerk):
+        spec = comorph.load_spec(bundled_spec("quadruped_servo"))
+        spec.task.swing_approach_jerk = jerk
+        return comorph.problem_from_spec(spec)
+
+    flat, funnel = problem_at(0.0), problem_at(10.0)
+    x = flat.initial_guess()
+    rows = [next(s for s in p.inequalities.sets if s.name == "swing_clearance") for p in (flat, funnel)]
+    rise = rows[1].floor - rows[0].floor
+    spacing = funnel.transcription.node_times[1]
+    assert rise.min() == pytest.approx(10.0 * spacing**3 / 6) and rise.max() > 27 * rise.min()
+    # The same point: each margin falls by exactly its floor's rise.
+    assert rows[0].calc(x) - rows[1].calc(x) == pytest.approx(rise, abs=1e-12)
+    assert is_valid_start(funnel, x)
+    steep = problem_at(30.0)
+    assert not is_valid_start(steep, x) and "swing clearance" in steep.tightest_inequality(x)
 
 
 def test_a_foot_that_lands_moving_up_or_lifts_off_moving_down_is_caught():

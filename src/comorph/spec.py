@@ -38,6 +38,13 @@ PLAUSIBLE_LINEAR_SPEED_M_S = 10.0
 PLAUSIBLE_MOMENT_ARM_M = 0.5
 DEFAULT_MIN_MOMENT_ARM_M = 0.003  # a linear actuator or four-bar keeps 3 mm from its dead centre
 MAX_COLLOCATION = 20
+# m/s^3: a swing foot is at least j t^3 / 6 higher at a time t from its nearest lift-off or
+# touch-down (an approach funnel: the curve leaves and meets the ground at rest and without
+# acceleration, so the height grows with the jerk), so the optimiser cannot flatten a landing onto
+# the ground. 10 asks 0.29 mm of the servo walk's last swing node, 56 ms before touch-down, and
+# 2.3 mm 111 ms before; every bundled walk's initial motion meets it at 3 to 20 points.
+SWING_APPROACH_JERK = 10.0
+PLAUSIBLE_APPROACH_JERK = 1.0e4  # m/s^3
 
 
 class _Strict(BaseModel):
@@ -357,6 +364,8 @@ class TaskSpec(_Strict):
     transcription: Transcription = Transcription.HERMITE
     collocation: StrictInt = 3  # hermite: interior collocation points per interval, 0..20
     swing_clearance: float = 0.0  # m: least height of a swinging foot above the ground between frames
+    # m/s^3: a swing foot's least height grows as j t^3 / 6 with its time t to its nearest lift-off or touch-down
+    swing_approach_jerk: float = SWING_APPROACH_JERK
 
 
 class ObjectiveKind(str, Enum):
@@ -1021,6 +1030,10 @@ def _check_task(spec: Spec, task: TaskSpec, prefix: str, ee_names: list[str]) ->
         raise SpecError(f"{prefix}.swing_clearance", f"must be at least 0 (got {task.swing_clearance})", "give a height in m, e.g. 0.01")
     if task.swing_clearance > PLAUSIBLE_LENGTH_M:
         warnings.warn(f"{prefix}.swing_clearance = {task.swing_clearance} m looks too large: heights are in metres", SpecWarning, stacklevel=2)
+    if task.swing_approach_jerk < 0:
+        raise SpecError(f"{prefix}.swing_approach_jerk", f"must be at least 0 (got {task.swing_approach_jerk})", "give a jerk in m/s^3, e.g. 10, or 0 for no approach funnel")
+    if task.swing_approach_jerk > PLAUSIBLE_APPROACH_JERK:
+        warnings.warn(f"{prefix}.swing_approach_jerk = {task.swing_approach_jerk} m/s^3 looks too large: jerks are in m/s^3", SpecWarning, stacklevel=2)
     joints = len(coordinate_links(spec))
     if task.initial_pose_deg is not None and len(task.initial_pose_deg) != joints:
         raise SpecError(f"{prefix}.initial_pose_deg", f"has {len(task.initial_pose_deg)} angles for {joints} joints", "give one angle per joint (none for a mimic joint)")

@@ -70,6 +70,7 @@ def plan_from_spec(spec: Spec, spec_directory: str | Path | None = None, robot=N
         transcription=task.transcription.value,
         collocation=task.collocation,
         swing_clearance=task.swing_clearance,
+        swing_approach_jerk=task.swing_approach_jerk,
     )
     if task.gait is None or task.gait.com_margin is None:
         return plan

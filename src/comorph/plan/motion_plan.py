@@ -27,6 +27,7 @@ class MotionPlan:
     transcription: str = "frames"  # "hermite": one quintic curve, constraints at collocation points too
     collocation: int = 3  # hermite: interior collocation points per interval
     swing_clearance: float = 0.0  # hermite: a swing foot's least height above the ground between frames (m)
+    swing_approach_jerk: float = 0.0  # hermite: m/s^3, least height + j t^3 / 6 at t from the foot's nearest contact change
 
     @property
     def times(self) -> np.ndarray:

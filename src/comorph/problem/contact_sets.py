@@ -28,6 +28,10 @@ STANCE_TOLERANCE = 0.5e-3
 # came from 1-2 mm below the ground.
 APPROACH_SPEED_TOLERANCE = 1e-3
 
+# The approach funnel (SwingClearance) asks at most this share of a foot's highest swing target
+# above its ground, so a long swing with a low lift keeps room for its curve.
+APPROACH_FUNNEL_SHARE = 0.5
+
 
 class _FootRows(ConstraintSet):
     """Rows that read one coordinate of one foot at one interior node: value and Jacobian through
@@ -169,13 +173,39 @@ class StanceBetweenPoints(_FootRows):
         return margins, np.concatenate([entries, -entries])
 
 
+def approach_funnel(stance: np.ndarray, node_times: np.ndarray, cyclic: bool, jerk: float, cap: np.ndarray) -> np.ndarray:
+    """(nodes, feet) m: how much higher than the swing clearance a foot must be at each node,
+    jerk x t^3 / 6 with t its time to the nearest node where it stands (its nearest lift-off or
+    touch-down; a cyclic plan wraps around), at most cap[foot] (0 for a foot that never stands).
+    The curve is C2 and a stance foot stands still, so a foot leaves and meets the ground with no
+    speed and no acceleration: its height grows as t^3 next to the contact change, and a funnel
+    linear or quadratic in t asks more there than any smooth lift has once the points are close
+    (a quadratic one, 0.2 m/s^2, made the servo walk's initial motion invalid at 20 points)."""
+    period = node_times[-1] - node_times[0]
+    funnel = np.zeros(stance.shape)
+    for foot in range(stance.shape[1]):
+        standing = node_times[stance[:, foot]]
+        if not standing.size:
+            continue
+        gap = np.abs(node_times[:, None] - standing[None, :])
+        if cyclic:
+            gap = np.minimum(gap, period - gap)
+        funnel[:, foot] = np.minimum(jerk * gap.min(axis=1) ** 3 / 6.0, cap[foot])
+    return funnel
+
+
 class SwingClearance(_FootRows):
     """A swing foot's height at every interior node of its swing is at least `clearance` above the
-    ground under it (the lowest height the plan gives that foot in stance)."""
+    ground under it (the lowest height the plan gives that foot in stance), plus a funnel that
+    grows with the time to its nearest lift-off or touch-down (approach_funnel, at most
+    APPROACH_FUNNEL_SHARE of the foot's highest swing target). Without the funnel the optimiser
+    flattened the servo walk's last swing node to the 0.1 mm step margin 56 ms before a touch-down
+    (0.72 mm in the initial motion): in MuJoCo the foot landed 37 ms early and its hip-roll servo
+    took 0.75 N m against 0.20 planned."""
 
     name = "swing_clearance"
 
-    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, transcription: Transcription, clearance: float, node_labels: list[str]):
+    def __init__(self, robot: Robot, plan: MotionPlan, layout: VariableLayout, stencil: NodeStencil, transcription: Transcription, clearance: float, node_labels: list[str], approach_jerk: float = 0.0):
         stance = layout.stance
         frame = transcription.frame_of_node
         up = int(np.argmax(np.abs(robot.gravity)))  # the vertical axis
@@ -189,7 +219,10 @@ class SwingClearance(_FootRows):
         # The ground under a foot: the lowest it stands in the plan (any foot's if it never stands).
         ground = [heights[plan_stance[:, c], c].min() if plan_stance[:, c].any() else any_stance for c in range(heights.shape[1])]
         self.sign = sign
-        self.floor = np.array([ground[c] + clearance for _, c, _ in rows]) if rows else np.zeros(0)
+        swing_peak = [max((heights[~plan_stance[:, c], c] - ground[c]).max(initial=0.0), 0.0) for c in range(heights.shape[1])]
+        # Where the foot stands at each node, its touch-down and lift-off frames included.
+        funnel = approach_funnel(transcription.node_stance(plan_stance), transcription.node_times, plan.cyclic, approach_jerk, APPROACH_FUNNEL_SHARE * np.array(swing_peak))
+        self.floor = np.array([ground[c] + clearance + funnel[n, c] for n, c, _ in rows]) if rows else np.zeros(0)
         names = plan.contact_names
         self.labels = [f"{names[c]} height at {node_labels[n]} (swing clearance)" for n, c, _ in rows]
         self.pattern = (np.concatenate([self._q_pattern[0], self._p_pattern[0]]), np.concatenate([self._q_pattern[1], self._p_pattern[1]]))

@@ -302,7 +302,7 @@ class CoDesignProblem(ProblemEvaluation):
                 # Swing feet at the nodes: at the check points, the rows of a foot nearing the
                 # ground are so nearly dependent that the active set walks along them for hundreds
                 # of passes (the dense check still judges the curve between them).
-                inequalities.append(SwingClearance(robot, plan, self.layout, self.stencil, self.transcription, plan.swing_clearance, labels))
+                inequalities.append(SwingClearance(robot, plan, self.layout, self.stencil, self.transcription, plan.swing_clearance, labels, plan.swing_approach_jerk))
                 if has_contact_changes(plan):
                     inequalities.append(foot_approach(robot, plan, self.layout, self.stencil, self.transcription))
                 if self.check_refinement > 1:
