@@ -143,7 +143,15 @@ def test_cli_edit_of_a_missing_source_is_one_line(tmp_path):
 
 def serve_cli(*options: str) -> tuple[subprocess.Popen, str, list[str]]:
     """`comorph edit MANIPULATOR --no-open --port 0 *options`, its URL once it serves, and the lines before."""
-    process = subprocess.Popen([sys.executable, "-m", "comorph", "edit", str(MANIPULATOR), "--no-open", "--port", "0", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal's Ctrl-C gives it: a job started in the background of a script (CI
+    # launched with &) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt.
+    process = subprocess.Popen(
+        [sys.executable, "-m", "comorph", "edit", str(MANIPULATOR), "--no-open", "--port", "0", *options],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     lines = []
     for line in process.stdout:
         lines.append(line)
@@ -187,7 +195,12 @@ def test_cli_edit_on_an_explicit_host_warns_and_still_checks_the_origin():
         assert error.value.code == 403
     finally:
         process.send_signal(signal.SIGINT)
-        process.wait(timeout=60)
+        try:
+            process.wait(timeout=60)
+        finally:  # a server that outlived its interrupt (a loaded machine) is not left running
+            if process.poll() is None:
+                process.kill()
+                process.wait()
 
 
 def test_a_multi_task_spec_gets_a_scene_per_task_and_the_profile_of_the_peaks_task():

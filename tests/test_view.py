@@ -336,7 +336,14 @@ def test_run_scenes_show_the_recorded_initial_and_final_points(manipulator_run):
 
 @pytest.mark.slow
 def test_cli_view_serves_until_interrupted(manipulator_run):
-    process = subprocess.Popen([sys.executable, "-m", "comorph", "view", str(manipulator_run), "--no-open", "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal's Ctrl-C gives it (a background job of a script inherits it ignored).
+    process = subprocess.Popen(
+        [sys.executable, "-m", "comorph", "view", str(manipulator_run), "--no-open", "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         url = None
         for line in process.stdout:
