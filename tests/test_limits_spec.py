@@ -139,7 +139,7 @@ BAD = {
     "collocation as text": (task, {"collocation": "three"}, "task.collocation: input should be a valid integer"),
     "unknown transcription": (task, {"transcription": "spline"}, "task.transcription: input should be 'hermite' or 'frames'"),
     "negative swing clearance": (task, {"swing_clearance": -0.01}, "task.swing_clearance: must be at least 0"),
-    "negative approach acceleration": (task, {"swing_approach_jerk": -10.0}, "task.swing_approach_jerk: must be at least 0"),
+    "negative approach jerk": (task, {"swing_approach_jerk": -10.0}, "task.swing_approach_jerk: must be at least 0"),
 }
 
 

@@ -200,7 +200,7 @@ class SwingClearance(_FootRows):
     grows with the time to its nearest lift-off or touch-down (approach_funnel, at most
     APPROACH_FUNNEL_SHARE of the foot's highest swing target). Without the funnel the optimiser
     flattened the servo walk's last swing node to the 0.1 mm step margin 56 ms before a touch-down
-    (0.72 mm in the initial motion): in MuJoCo the foot landed 37 ms early and its hip-roll servo
+    (0.71 mm in the initial motion): in MuJoCo the foot landed 37 ms early and its hip-roll servo
     took 0.75 N m against 0.20 planned."""
 
     name = "swing_clearance"
@@ -219,7 +219,7 @@ class SwingClearance(_FootRows):
         # The ground under a foot: the lowest it stands in the plan (any foot's if it never stands).
         ground = [heights[plan_stance[:, c], c].min() if plan_stance[:, c].any() else any_stance for c in range(heights.shape[1])]
         self.sign = sign
-        swing_peak = [max((heights[~plan_stance[:, c], c] - ground[c]).max(initial=0.0), 0.0) for c in range(heights.shape[1])]
+        swing_peak = [(heights[~plan_stance[:, c], c] - ground[c]).max(initial=0.0) for c in range(heights.shape[1])]
         # Where the foot stands at each node, its touch-down and lift-off frames included.
         funnel = approach_funnel(transcription.node_stance(plan_stance), transcription.node_times, plan.cyclic, approach_jerk, APPROACH_FUNNEL_SHARE * np.array(swing_peak))
         self.floor = np.array([ground[c] + clearance + funnel[n, c] for n, c, _ in rows]) if rows else np.zeros(0)
