@@ -5,7 +5,7 @@ import pytest
 import qpsolvers
 import scipy.sparse as sp
 
-from comorph.solve.active_set import LeastNormQP, _BorderedKKT, solve_least_norm_qp
+from comorph.solve.active_set import MAX_PASSES, LeastNormQP, _BorderedKKT, _dual_passes, solve_least_norm_qp
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -69,8 +69,8 @@ def test_a_refinement_step_that_raises_the_residual_is_undone(monkeypatch):
     original = _BorderedKKT._solve_regularized
     corrections = []
 
-    def spoiled(self, working, r, s, y0=None):
-        y, mu = original(self, working, r, s, y0)
+    def spoiled(self, working, r, s, y0=None, **options):
+        y, mu = original(self, working, r, s, y0, **options)
         corrections.append(1)
         if len(corrections) > 1:  # the first call is the answer, the rest are refinement steps
             y = y + 1e-3 * rng.normal(size=y.shape)
@@ -139,3 +139,76 @@ def test_rows_that_read_only_knots_give_the_same_step_compressed(seed):
     off[:3] += 1e-6  # three knot rows off the others: only part of it can be met
     assert compressed.unmeetable(off) == pytest.approx(plain.unmeetable(off), rel=1e-6) and compressed.unmeetable(off) > 1e-7
     assert np.allclose(plain.solve(off, h), compressed.solve(off, h), atol=1e-9)
+
+
+def test_an_entering_row_moves_the_answer_along_the_null_space_of_the_equalities_and_working_rows():
+    """_BorderedKKT.entering against dense linear algebra: du is minus the row's projection onto
+    the null space of the equalities and working rows, dmu its coefficients on the working rows
+    (g = A' nu + G_W' (-dmu) + (-du)), the pivot |du|^2 and the norm |g|^2."""
+    n, m = 30, 10
+    A = sp.random(m, n, density=0.4, random_state=5, format="csc")
+    G = sp.random(12, n, density=0.5, random_state=6, format="csr")
+    kkt = _BorderedKKT(A, G)
+    working, row = [2, 7, 4], 9
+    du, dmu, pivot, norm = kkt.entering(working, row)
+    g, G_W, dense_A = G[row].toarray().ravel(), G[working].toarray(), A.toarray()
+    basis = np.vstack([dense_A, G_W])
+    projection = g - basis.T @ np.linalg.lstsq(basis.T, g, rcond=None)[0]
+    assert np.allclose(du, -projection, atol=1e-8)
+    assert np.abs(dense_A @ du).max() < 1e-8 and np.abs(G_W @ du).max() < 1e-8
+    assert pivot == pytest.approx(projection @ projection, rel=1e-6) and norm == pytest.approx(g @ g)
+    coefficients = np.linalg.lstsq(basis.T, g, rcond=None)[0]
+    assert np.allclose(-dmu, coefficients[m:], atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nearly_parallel_rows_settle_and_match_clarabel(seed):
+    """Rows a hair apart, as a swing foot's clearance rows at neighbouring collocation points:
+    adding the most violated and releasing the most negative multiplier made such rows take
+    turns; the dual passes alone settle at Clarabel's answer."""
+    rng = np.random.default_rng(seed)
+    n, m = 40, 12
+    A = sp.random(m, n, density=0.3, random_state=seed, format="csc")
+    x_feasible = rng.normal(size=n)
+    b = A @ x_feasible
+    base = rng.normal(size=(4, n))
+    G_dense = np.vstack([base[k % 4] + 1e-4 * rng.normal(size=n) for k in range(80)])
+    G = sp.csr_matrix(G_dense)
+    h = G @ x_feasible + rng.uniform(0.0, 1e-3, size=80)
+    qp = LeastNormQP(A, G)
+    u = _dual_passes(qp.kkt, qp.G, b, h, MAX_PASSES, [])  # the dual passes alone, no second try
+    tight = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
+    reference = qpsolvers.solve_qp(2 * sp.identity(n, format="csc"), np.zeros(n), G.tocsc(), h, A, b, solver="clarabel", **tight)
+    assert u is not None
+    assert np.abs(A @ u - b).max() < 1e-9 and (G @ u - h).max() < 1e-9
+    assert u @ u == pytest.approx(reference @ reference, rel=1e-6)
+
+
+def test_a_row_the_equalities_fix_gives_its_margin_and_no_more():
+    """A row in the span of the equality rows cannot move: asked 1e-4 inside its bound (a margin)
+    where it stands 0.5e-4 short, the QP is infeasible; with `give` covering the shortfall the
+    answer leaves that row where the equalities put it and meets every other row. With too
+    little give it is still infeasible (no answer, or one the caller's checks reject)."""
+    rng = np.random.default_rng(11)
+    n, m = 30, 10
+    A = sp.random(m, n, density=0.4, random_state=11, format="csc")
+    x_feasible = rng.normal(size=n)
+    b = A @ x_feasible
+    fixed = A.T @ rng.normal(size=m)  # a combination of the equality rows
+    others = sp.random(20, n, density=0.3, random_state=12, format="csr")
+    G = sp.vstack([sp.csr_matrix(fixed.reshape(1, -1)), others], format="csr")
+    value = float(fixed @ x_feasible)  # what the equalities make of the fixed row, for every u
+    h = np.concatenate([[value - 0.5e-4], others @ x_feasible + rng.uniform(0.0, 0.5, size=20)])
+
+    def infeasible(u) -> bool:  # no answer, or one that misses the equalities or a row (callers check both)
+        return u is None or np.abs(A @ u - b).max() > 1e-7 or (G @ u - h).max() > 1e-7
+
+    assert infeasible(LeastNormQP(A, G).solve(b, h))
+    give = np.zeros(21)
+    give[0] = 1e-4
+    u = LeastNormQP(A, G).solve(b, h, give=give)
+    assert u is not None
+    assert float(fixed @ u) == pytest.approx(value, abs=1e-8)
+    assert (others @ u - h[1:]).max() < 1e-9 and np.abs(A @ u - b).max() < 1e-9
+    give[0] = 0.4e-4
+    assert infeasible(LeastNormQP(A, G).solve(b, h, give=give))

@@ -154,10 +154,11 @@ def test_a_minimax_step_holds_rows_that_start_inside_their_margin_with_12_colloc
 
 def test_the_active_set_settles_where_unrefined_passes_cycle(monkeypatch):
     """At 12 points per interval the servo walk's second minimax step has a band row nearly
-    dependent on the working ones: from unrefined solves its multiplier came out negative and it
-    went in and out 300 times (5 s) before the fallback. Refined passes settle it. (The walk as it
-    was recorded, without the approach funnel: with it, one of the three steps has swing rows 25 ms
-    apart that cycle even refined, and falls back.)"""
+    dependent on the working ones: the primal passes (add the most violated row, release the most
+    negative multiplier) sent it in and out 300 times (5 s) before the fallback; the dual passes
+    settle it. (The walk as it was recorded, without the approach funnel: with it, one of the
+    three steps ends with working rows nearly spanned by the equalities, multipliers of 4e4, and
+    an answer 9e-6 off the equalities, more than a step may be, and falls back.)"""
     import comorph.solve.minimax as minimax
 
     def no_fallback(*args, **kwargs):
@@ -399,3 +400,24 @@ def test_an_inequality_the_projection_would_break_is_held_where_the_step_put_it(
     assert problem.inequality_violation(retracted) == 0.0 and problem.constraint_error(retracted) < 1e-9
     assert np.array_equal(problem.layout.design(retracted), problem.layout.design(x + step.dx))
     assert problem.peak(retracted).force < problem.peak(x).force
+
+
+@pytest.mark.slow
+def test_the_servo_walks_end_game_settles_in_the_active_set(monkeypatch):
+    """The bundled servo walk at iteration 214 of its default run (x stored): every minimax QP
+    there (2524 variables, 17 003 inequality rows) made the primal passes cycle, and Clarabel
+    took 60-120 s a QP and stopped at its iteration limit. Rows nearly spanned by the equalities
+    (swing feet next to a lift-off) and nearly parallel rows (neighbouring collocation points)
+    are what the dual passes settle; the step still lowers the peak and lands on the manifold."""
+    import comorph.solve.minimax as minimax
+
+    def no_fallback(*args, **kwargs):
+        pytest.fail("the active set did not settle: fell back to the interior-point solver")
+
+    monkeypatch.setattr(minimax, "solve_qp_quietly", no_fallback)
+    problem = comorph.problem_from_spec(bundled_spec("quadruped_servo"))
+    x = np.load(Path(__file__).parent / "data" / "servo_walk_end_game.npy")
+    result = comorph.optimize(problem, x, comorph.OptimizeOptions(iterations=2))
+    assert len(result.history) == 2 and all(record.status == "full" for record in result.history)
+    assert problem.peak_actuator_force(result.x) < problem.peak_actuator_force(x)
+    assert problem.constraint_error(result.x) < 1e-6 and problem.inequality_violation(result.x) <= 1e-9

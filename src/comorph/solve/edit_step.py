@@ -111,6 +111,16 @@ def inequality_margins(g: np.ndarray, A2z: sp.spmatrix, fixed: np.ndarray | None
     return np.where(~entered, np.minimum(margin, g), np.where(pinned, 0.0, margin))
 
 
+def margin_give(margins: np.ndarray) -> np.ndarray:
+    """How much of its margin each linearised inequality may give up if nothing can move it
+    (LeastNormQP's `give`: the equalities fix it, as they nearly fix a swing foot's height at the
+    first collocation points after lift-off, 0.08 mm up where 0.1 mm is asked): all of it, so the
+    row ends within its real bound (or, if it starts past it, no further past). Asked only to keep
+    its place, such a row ended 1.6e-7 past it, pushed by the other working rows (24 points an
+    interval), and the step had no answer."""
+    return np.maximum(margins, 0.0)
+
+
 def rows_entered(A2z: sp.spmatrix) -> np.ndarray:
     """Which rows of A2z some (free) variable enters."""
     return np.diff(sp.csr_matrix(A2z).indptr) > 0
@@ -187,6 +197,7 @@ def solve_edit_step(
     margin = inequality_margins(lin.g, A2z, lin.fixed)
     # Equalities A1z dz = b_eq - A1y dy*t ; inequalities -A2z dz <= h_in + A2y dy*t.
     b_eq, h_in = -lin.r, lin.g - margin
+    give = margin_give(margin)
     eq_y, in_y = A1y @ delta, A2y @ delta
 
     # Solve in scaled variables u = sqrt(S) dz, so the objective is |u|^2: with forces in N and
@@ -205,13 +216,15 @@ def solve_edit_step(
         """Whether scaled step u really satisfies the linearised constraints."""
         if np.abs(A_eq @ u - (b_eq - eq_y * t)).max(initial=0.0) > allowance:
             return False
-        return (G_in @ u - (h_in + in_y * t)).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
+        return (G_in @ u - (h_in + in_y * t + give)).max(initial=0.0) <= STEP_INEQUALITY_TOLERANCE
 
     def solve(t: float) -> np.ndarray | None:
         """u = sqrt(S) dz at share t, checked against the linearised constraints (satisfies)."""
         allowance = allowed(t)
         if solver is QPSolver.ACTIVE_SET:
-            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowance, inequality_slack=STEP_INEQUALITY_TOLERANCE)
+            u = lin.least_norm_qp(("edit", pinned.tobytes(), weights), A_eq, G_in, free).solve(
+                b_eq - eq_y * t, h_in + in_y * t, equality_slack=allowance, inequality_slack=STEP_INEQUALITY_TOLERANCE, give=give
+            )
             if u is not None and satisfies(u, t, allowance):
                 return u
         # Clarabel as the fallback: unlike ProxQP it copes with the dependent equality rows of

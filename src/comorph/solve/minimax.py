@@ -51,6 +51,7 @@ from comorph.solve.edit_step import (
     equality_miss_allowed,
     inequality_margins,
     largest_reachable_fraction,
+    margin_give,
     solve_qp_quietly,
     weight_vector,
 )
@@ -96,6 +97,7 @@ def solve_minimax_step(
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
     margins = inequality_margins(lin.g, A2z, lin.fixed)
     b_eq, h_in = -lin.r, lin.g - margins
+    bound_in = h_in + margin_give(margins)  # where a row nothing can move may end: its real bound
     # Band rows as G dz <= h_band - theta * rate * peak:  sign * dF <= peak - sign * F.
     band = select.tocsc()
     h_band = near.margins
@@ -116,13 +118,13 @@ def solve_minimax_step(
         """How far an answer may miss A dz = b (equality_miss_allowed)."""
         return equality_miss_allowed(lin.r, least_norm().unmeetable(b) if solver is QPSolver.ACTIVE_SET else 0.0)
 
-    def solve(b: np.ndarray, h: np.ndarray, allowance: float, fallback: bool = True) -> np.ndarray | None:
+    def solve(b: np.ndarray, h: np.ndarray, allowance: float, give: np.ndarray, fallback: bool = True) -> np.ndarray | None:
         """u = sqrt(S) dz by the chosen solver, falling back to Clarabel as the edit step does
-        (unless not `fallback`); `allowance`: allowed(b)."""
+        (unless not `fallback`); `allowance`: allowed(b); `give`: LeastNormQP.solve's."""
         if solver is QPSolver.ACTIVE_SET:
             least_norm_qp = least_norm()
             start = [k for k, name in enumerate(row_names) if name in active_rows] if active_rows else None
-            u = least_norm_qp.solve(b, h, start=start, equality_slack=allowance, inequality_slack=STEP_INEQUALITY_TOLERANCE)
+            u = least_norm_qp.solve(b, h, start=start, equality_slack=allowance, inequality_slack=STEP_INEQUALITY_TOLERANCE, give=give)
             if u is not None:
                 if active_rows is not None:
                     active_rows.clear()
@@ -148,7 +150,8 @@ def solve_minimax_step(
         # per QP and an iteration whose corrections fell back to it ran over nine minutes), so
         # the corrections end there.
         allowance = allowed(b)
-        u = solve(b, np.concatenate([h, hb]), allowance, fallback=errors is None)
+        give = bound_in - h_in
+        u = solve(b, np.concatenate([h, hb]), allowance, np.concatenate([give, np.zeros(len(hb))]), fallback=errors is None)
         if u is None:
             return None
         dz = scale @ u
@@ -156,7 +159,7 @@ def solve_minimax_step(
         if np.abs(A1z @ dz - b).max(initial=0.0) > allowance:
             missed.append(theta)
             return None
-        if (-A2z @ dz - h).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - hb).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+        if (-A2z @ dz - h - give).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE or (band @ dz - hb).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             missed.append(theta)
             return None
         dx = np.zeros(n)
@@ -187,6 +190,8 @@ def solve_minimax_step(
         # only not get worse. Pushing them out to it can be ill-posed: with 12 points per interval
         # a swing foot is 0.08 mm up at the first collocation point after lift-off (0.1 mm asked),
         # which the curve cannot raise without changes that leave the KKT answer 2e-7 off its rows.
+        # (The active set lets such rows give their margin itself, margin_give; an interior-point
+        # answer meets every margin or misses.)
         h_in = lin.g - kept_margins
         dx = qp(1.0)
     if dx is not None:

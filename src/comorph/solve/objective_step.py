@@ -46,6 +46,7 @@ from comorph.solve.edit_step import (
     equality_miss_allowed,
     inequality_margins,
     largest_reachable_fraction,
+    margin_give,
     solve_qp_quietly,
     weight_vector,
 )
@@ -224,7 +225,8 @@ def solve_objective_step(
     A1z, A2z = lin.A1[:, free], lin.A2[:, free]
     no_extras = lambda matrix: sp.hstack([matrix, sp.csr_matrix((matrix.shape[0], total_extras))], format="csr")  # noqa: E731
     b_eq = -lin.r
-    G_parts, h_parts, theta_parts = [no_extras(-A2z)], [lin.g - inequality_margins(lin.g, A2z, lin.fixed)], [np.zeros(A2z.shape[0])]
+    margins = inequality_margins(lin.g, A2z, lin.fixed)
+    G_parts, h_parts, theta_parts = [no_extras(-A2z)], [lin.g - margins], [np.zeros(A2z.shape[0])]
     start_rows, offset = [], A2z.shape[0]
     for term, model in models.items():
         if model.rows_h.size:
@@ -248,6 +250,7 @@ def solve_objective_step(
         h_parts.append(np.array([room - BOUND_MARGIN * bound]))
         theta_parts.append(np.zeros(1))
     G, h, shrink = sp.vstack(G_parts, format="csc"), np.concatenate(h_parts), np.concatenate(theta_parts)
+    give = np.concatenate([margin_give(margins), np.zeros(len(h) - A2z.shape[0])])
     A = no_extras(A1z).tocsc()
 
     w = np.concatenate([weight_vector(problem, weights)[free], np.full(total_extras, weights.actuator_force)])
@@ -262,7 +265,7 @@ def solve_objective_step(
             key = ("objective", pin_design, objective.kind.value, tuple(terms), G.shape, G.indices.tobytes(), G.data.tobytes())
             least_norm = lin.least_norm_qp(key, A_eq, G_in, free, total_extras)
             allowed = equality_miss_allowed(lin.r, least_norm.unmeetable(b_eq))
-            u = least_norm.solve(b_eq, bound, start=start_rows or None, equality_slack=allowed, inequality_slack=STEP_INEQUALITY_TOLERANCE)
+            u = least_norm.solve(b_eq, bound, start=start_rows or None, equality_slack=allowed, inequality_slack=STEP_INEQUALITY_TOLERANCE, give=give)
         if u is None:
             fallback = QPSolver.CLARABEL if solver is QPSolver.ACTIVE_SET else solver
             options = {"eps_abs": 1e-10, "eps_rel": 0.0} if fallback is QPSolver.PROXQP else {}
@@ -272,7 +275,7 @@ def solve_objective_step(
             u = solution.x
         step = scale @ u
         # Accept only a solution that really satisfies the linearised constraints.
-        if np.abs(A @ step - b_eq).max(initial=0.0) > allowed or (G @ step - bound).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
+        if np.abs(A @ step - b_eq).max(initial=0.0) > allowed or (G @ step - bound - give).max(initial=0.0) > STEP_INEQUALITY_TOLERANCE:
             return None
         dx = np.zeros(n)
         dx[free] = step[: len(free)]
