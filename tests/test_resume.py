@@ -291,13 +291,16 @@ def test_kill_9_at_random_moments_then_resume_ends_as_the_unkilled_run(tmp_path)
     assert process.wait() == 0, process.stderr.read()
     final = assert_finished(directory)
     assert final["iterations"] == KILL_ITERATIONS and final["status"] == "finished"
-    assert final["design"] == pytest.approx(expected["design"], abs=1e-9)
-    # to rounding: a resumed minimax step has no warm start from the last active rows (forces of
-    # 230 N agree to a few 1e-9 N)
-    assert np.all(np.abs(np.array(final["x_final"]) - expected["x_final"]) <= 1e-9 * (1.0 + np.abs(expected["x_final"])))
+    # To rounding, as 120 minimax iterations amplify it: a resumed step has no warm start from the
+    # last active rows, and the QP's answers from a warm start and from scratch differ by up to
+    # 6e-11 (measured along this run, the same with the primal and the dual passes); after four
+    # resumes the designs differed by 1.1e-8 in one run (knot derivatives by 1.9e-7), by less than
+    # 1e-9 in another. A lost or repeated iteration would move the peak by about its 1 % cut.
+    assert final["design"] == pytest.approx(expected["design"], abs=1e-7)
+    assert np.all(np.abs(np.array(final["x_final"]) - expected["x_final"]) <= 1e-6 * (1.0 + np.abs(expected["x_final"])))
     history = [json.loads(line) for line in (directory / "history.jsonl").read_text().splitlines()]
     expected_history = [json.loads(line) for line in (tmp_path / "reference" / "history.jsonl").read_text().splitlines()]
-    assert [h["peak_actuator_force"] for h in history] == pytest.approx([h["peak_actuator_force"] for h in expected_history], rel=1e-9)
+    assert [h["peak_actuator_force"] for h in history] == pytest.approx([h["peak_actuator_force"] for h in expected_history], rel=1e-7)
     assert yaml.safe_load((directory / "design.yaml").read_text())["parameters"].keys() == expected["design"].keys()
     print(f"final x off the unkilled run's by {np.abs(np.array(final['x_final']) - expected['x_final']).max():.2g}")
     print(f"kills at iterations >= {moments}; history.jsonl one line ahead of result.json at {ahead}, design.yaml behind at {lagging} of {len(moments)} kills")
