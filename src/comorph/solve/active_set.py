@@ -34,8 +34,9 @@ REGULARIZATION = 1e-10
 REFINEMENT_STEPS = 5
 FEASIBILITY_TOLERANCE = 1e-9
 # An entering row whose squared norm the equalities and working rows leave less than this share
-# of depends on them (at 12 points an interval, the servo walk's swing rows next to a lift-off
-# leave 1e-9 to 3e-9, other rows 1e-4).
+# of depends on them: on the servo walk a swing row next to a lift-off leaves 1.4e-10 at 24 points
+# an interval (held within its give); at 12 points such rows leave 1.4e-9 to 4e-9 and enter
+# (with multipliers of 1e4, see SCHUR_REGULARIZATION); other rows leave 4e-5 to 7e-5.
 DEPENDENT_SHARE = 1e-9
 # The working rows' Schur complement is regularised far less than K: the dual passes let no
 # dependent row in, and rows nearly spanned by the equalities enter with multipliers of 1e4,
